@@ -1,0 +1,1 @@
+"""Shared, ROS-free utilities of the rtl stack: DDS confinement, typed YAML configuration."""

@@ -1,0 +1,49 @@
+"""The one way rtl entry points start ROS: confine DDS first, then import and init rclpy."""
+from __future__ import annotations
+
+from typing import Any, Callable, Sequence
+
+from rtl_common.dds import confine
+
+
+def run_node(make_node: Callable[[], Any], args: Sequence[str] | None = None) -> int:
+    """Confine DDS, init rclpy, spin the node from ``make_node`` until shutdown; return exit code.
+
+    Ctrl-C and SIGTERM end the spin cleanly (exit 0); the node's ``close()`` is called if present.
+    """
+    confine()
+    import signal
+
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+
+    rclpy.init(args=list(args) if args is not None else None)
+    node = None
+    signal.signal(signal.SIGTERM, lambda *_: rclpy.try_shutdown())
+    try:
+        node = make_node()
+        executor = _executor()
+        executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            close = getattr(node, "close", None)
+            if callable(close):
+                close()
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+def _executor() -> Any:
+    """The events executor (≈2.5× cheaper here than the single-threaded one), else the default."""
+    try:
+        from rclpy.experimental import EventsExecutor
+
+        return EventsExecutor()
+    except ImportError:  # pragma: no cover - older rclpy
+        from rclpy.executors import SingleThreadedExecutor
+
+        return SingleThreadedExecutor()

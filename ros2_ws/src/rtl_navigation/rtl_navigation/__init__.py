@@ -1,0 +1,1 @@
+"""BEV height map, occupancy, Fast-Marching cost map and the candidate-spline planner."""
