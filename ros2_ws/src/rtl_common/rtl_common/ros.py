@@ -38,12 +38,17 @@ def run_node(make_node: Callable[[], Any], args: Sequence[str] | None = None) ->
 
 
 def _executor() -> Any:
-    """The events executor (≈2.5× cheaper here than the single-threaded one), else the default."""
-    try:
+    """The single-threaded executor; ``RTL_EXECUTOR=events`` opts into rclpy's EventsExecutor.
+
+    The events executor is cheaper per message, but in this rclpy (7.1) our nodes spun by it
+    received no subscription callbacks in tests, so it is not the default.
+    """
+    import os
+
+    if os.environ.get("RTL_EXECUTOR") == "events":
         from rclpy.experimental import EventsExecutor
 
         return EventsExecutor()
-    except ImportError:  # pragma: no cover - older rclpy
-        from rclpy.executors import SingleThreadedExecutor
+    from rclpy.executors import SingleThreadedExecutor
 
-        return SingleThreadedExecutor()
+    return SingleThreadedExecutor()
