@@ -196,6 +196,44 @@ def test_hfield_matches_mj_ray(view, profile):
     np.testing.assert_allclose(cam.capture(data), cam.rays_optical[inside] * depth[inside, None], atol=0.01)
 
 
+def test_hfield_random_fields_match_mj_ray():
+    """Random grids (noise, spikes, waves), sizes, geom poses and camera poses vs mj_ray."""
+    rng = np.random.default_rng(3)
+    checked = 0
+    for trial in range(12):
+        nrow, ncol = (int(v) for v in rng.integers(2, 30, 2))
+        rx, ry, zt, zb = rng.uniform(0.3, 2.0), rng.uniform(0.3, 2.0), rng.uniform(0.1, 0.8), rng.uniform(0.02, 0.3)
+        pos, euler = rng.uniform(-0.3, 0.3, 3), rng.uniform(-25, 25, 3)
+        cam_pos = np.array([rng.uniform(-1.5 * rx, 1.5 * rx), rng.uniform(-1.5 * ry, 1.5 * ry), rng.uniform(1.0, 2.0)])
+        fwd = np.array([rng.uniform(-rx, rx), rng.uniform(-ry, ry), 0.0]) - cam_pos
+        fwd /= np.linalg.norm(fwd)
+        right = np.cross(fwd, [0.0, 0.0, 1.0])
+        right /= np.linalg.norm(right)
+        up = np.cross(right, fwd)
+        model, data = _world(
+            f'<geom type="hfield" hfield="h" group="2" pos="{pos[0]} {pos[1]} {pos[2]}" '
+            f'euler="{euler[0]} {euler[1]} {euler[2]}"/>'
+            f'<site name="depth_camera" pos="{cam_pos[0]} {cam_pos[1]} {cam_pos[2]}" '
+            f'xyaxes="{right[0]} {right[1]} {right[2]} {up[0]} {up[1]} {up[2]}"/>',
+            asset=f'<hfield name="h" nrow="{nrow}" ncol="{ncol}" size="{rx} {ry} {zt} {zb}"/>')
+        yy, xx = np.meshgrid(np.linspace(0, 1, nrow), np.linspace(0, 1, ncol), indexing="ij")
+        elev = (rng.random((nrow, ncol)), (rng.random((nrow, ncol)) > 0.8) * 1.0,
+                0.5 + 0.5 * np.sin(7 * xx + 3 * yy))[trial % 3]
+        model.hfield_data[:] = elev.ravel()
+        mujoco.mj_forward(model, data)
+        cam = DepthCamera(model, _cfg(width=20, height=15, max_range=30.0, fov_deg=float(rng.uniform(40, 110))),
+                          hfield_seg_cells=int(rng.integers(1, 7)))
+        ours = cam.ranges(data)
+        ref = _mj_ray_ranges(model, data, *_world_rays(cam, data))
+        ref[ref > cam._range_cut] = np.inf
+        np.testing.assert_array_equal(np.isfinite(ours), np.isfinite(ref), err_msg=f"trial {trial}")
+        hit = np.isfinite(ref)
+        if hit.any():
+            assert np.abs(ours[hit] - ref[hit]).max() < 1e-3, f"trial {trial}"
+        checked += int(hit.sum())
+    assert checked > 1000
+
+
 def _surface_height(model, x, y, interp):
     """Reference surface height at local (x, y) of height field 0, straight from the grid."""
     rx, ry, zt, _ = model.hfield_size[0]
@@ -280,11 +318,11 @@ def test_config_defaults_and_validation():
 # --- benchmark ---------------------------------------------------------------------------------
 
 def bench_world(nrow: int = 160, ncol: int = 340, n_obstacles: int = 40, pitch_deg: float = 30.0,
-                seed: int = 0) -> tuple[mujoco.MjModel, mujoco.MjData]:
-    """Benchmark world: ncol x nrow terrain (5 cm cells, hills + 1 cm roughness, group 2),
+                cell: float = 0.05, seed: int = 0) -> tuple[mujoco.MjModel, mujoco.MjData]:
+    """Benchmark world: ncol x nrow terrain (`cell` m grid, hills + ~1 cm roughness, group 2),
     n_obstacles primitives and a floor plane (group 0), a robot (group 1) carrying the camera."""
     rng = np.random.default_rng(seed)
-    rx, ry = 0.025 * (ncol - 1) / 2, 0.025 * (nrow - 1) / 2
+    rx, ry = cell * (ncol - 1) / 2, cell * (nrow - 1) / 2
     kinds = ("box", "sphere", "cylinder", "capsule", "ellipsoid")
     geoms = []
     for i in range(n_obstacles):
@@ -323,8 +361,9 @@ def test_benchmark_runs_and_agrees_with_mj_multiray():
 
 
 if __name__ == "__main__":
-    for pitch in (30.0, 10.0, 60.0):
-        m, d = bench_world(pitch_deg=pitch)
-        out = bench_depth_camera(m, d, DepthCameraConfig(), n=50)
-        print(f"pitch {pitch:4.0f} deg:", json.dumps({k: round(v, 4) if isinstance(v, float) else v
-                                                     for k, v in out.items()}))
+    for cell_size in (0.05, 0.025):
+        for pitch in (30.0, 10.0, 60.0):
+            m, d = bench_world(pitch_deg=pitch, cell=cell_size)
+            out = bench_depth_camera(m, d, DepthCameraConfig(), n=50)
+            print(f"cell {cell_size} m, pitch {pitch:2.0f} deg:",
+                  json.dumps({k: round(v, 3) if isinstance(v, float) else v for k, v in out.items()}))

@@ -79,8 +79,11 @@ class NodeProcess:
 
 
 def _ros_value(v: object) -> str:
+    """A ROS parameter value as rcl parses it (YAML): strings single-quoted so they stay strings."""
     if isinstance(v, bool):
         return "true" if v else "false"
+    if isinstance(v, str):
+        return "'" + v.replace("'", "''") + "'"
     return str(v)
 
 

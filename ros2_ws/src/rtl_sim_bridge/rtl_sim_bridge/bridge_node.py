@@ -4,6 +4,10 @@ Publishes `/clock`, `/imu`, `/joint_states`, `/foot_contacts`, `/camera/points`,
 `/sim/ground_truth/odom`, `/sim/ground_truth/tf` (privileged), `/sim/status`; subscribes
 `/joint_commands`; services `/sim/reset`, `/sim/pause`, `/sim/step`.
 
+ROS parameters: ``config`` (bridge YAML path, default the package's `config/bridge.yaml`),
+``world``, ``seed``, ``mode``, and ``overrides`` (a YAML mapping merged over the file, e.g.
+``{camera_enabled: false, rates: {imu_hz: 250}}``); every value is validated at start.
+
 Modes: ``realtime`` advances one control period per wall-clock period; ``lockstep`` advances one
 control period as soon as the command stamped for the current period has arrived (or after
 ``lockstep_timeout_s`` of wall time without one), so the graph sets the pace.
@@ -18,6 +22,7 @@ from rtl_common.dds import confine
 confine()
 
 import numpy as np  # noqa: E402
+import yaml  # noqa: E402
 import rclpy  # noqa: E402
 from builtin_interfaces.msg import Time  # noqa: E402
 from geometry_msgs.msg import TransformStamped  # noqa: E402
@@ -42,8 +47,9 @@ POINT_FIELDS = [PointField(name=n, offset=4 * i, datatype=PointField.FLOAT32, co
 
 
 def stamp_of(t: float) -> Time:
-    sec = int(t)
-    return Time(sec=sec, nanosec=int(round((t - sec) * 1e9)) % 1_000_000_000)
+    """ROS time of ``t`` seconds, rounded to the nanosecond."""
+    sec, nanosec = divmod(int(round(t * 1e9)), 1_000_000_000)
+    return Time(sec=sec, nanosec=nanosec)
 
 
 def seconds_of(stamp: Time) -> float:
@@ -56,7 +62,10 @@ class SimBridgeNode(Node):
     def __init__(self) -> None:
         super().__init__("sim_bridge")
         config = self.declare_parameter("config", "").value
-        overrides: dict[str, Any] = {}
+        text = self.declare_parameter("overrides", "").value
+        overrides: dict[str, Any] = yaml.safe_load(text) if text else {}
+        if not isinstance(overrides, dict):
+            raise ConfigError("parameter 'overrides'", "<value>", "must be a YAML mapping, e.g. {seed: 3}")
         for key, default in (("world", ""), ("mode", ""), ("seed", -1)):
             value = self.declare_parameter(key, default).value
             if value not in ("", -1):
@@ -82,7 +91,11 @@ class SimBridgeNode(Node):
         self.create_service(SetBool, "/sim/pause", self.on_pause)
         self.create_service(StepSim, "/sim/step", self.on_step)
 
-        self.paused = False
+        n = self.cfg.imu
+        self._imu_cov = tuple(np.diag([std ** 2] * 3).ravel() for std in (
+            n.orientation_noise_std, n.gyro_noise_std, n.acc_noise_std))
+        self.paused = self.cfg.start_paused
+        self._command_ready = False  # lockstep: a command for the current tick has arrived
         self.lockstep = self.cfg.mode == "lockstep"
         self._rtf = 0.0
         self._rtf_window = (time.monotonic(), self.sim.time)
@@ -131,8 +144,10 @@ class SimBridgeNode(Node):
                 self.get_logger().warning(
                     f"rejected /joint_commands ({self.sim.rejected_commands} so far): {reason}")
             return
-        if self.lockstep and not self.paused and stamp >= self.sim.time - 0.5 * self.sim.dt:
-            self.advance(self.sim.steps_per_tick)
+        if self.lockstep and stamp >= self.sim.time - 0.5 * self.sim.dt:
+            self._command_ready = True
+            if not self.paused:
+                self.advance(self.sim.steps_per_tick)
 
     def on_reset(self, req: ResetSim.Request, res: ResetSim.Response) -> ResetSim.Response:
         try:
@@ -145,7 +160,14 @@ class SimBridgeNode(Node):
         return res
 
     def on_pause(self, req: SetBool.Request, res: SetBool.Response) -> SetBool.Response:
+        resumed = self.paused and not req.data
         self.paused = bool(req.data)
+        if resumed and self.lockstep:
+            # Advance on a command that arrived while paused, else offer this tick's state again.
+            if self._command_ready:
+                self.advance(self.sim.steps_per_tick)
+            else:
+                self.publish_tick()
         res.success, res.message = True, "paused" if self.paused else "running"
         return res
 
@@ -175,6 +197,7 @@ class SimBridgeNode(Node):
         if n % self.every["status"] == 0:
             self.publish_status(stamp)
         self._waiting_since = time.monotonic()
+        self._command_ready = False
 
     def publish_imu(self) -> None:
         r = self.sim.imu()
@@ -185,10 +208,8 @@ class SimBridgeNode(Node):
         msg.orientation.w, msg.orientation.x, msg.orientation.y, msg.orientation.z = w, x, y, z
         msg.angular_velocity.x, msg.angular_velocity.y, msg.angular_velocity.z = r.gyro
         msg.linear_acceleration.x, msg.linear_acceleration.y, msg.linear_acceleration.z = r.acc
-        n = self.cfg.imu
-        msg.orientation_covariance = list(np.diag([n.orientation_noise_std ** 2] * 3).ravel())
-        msg.angular_velocity_covariance = list(np.diag([n.gyro_noise_std ** 2] * 3).ravel())
-        msg.linear_acceleration_covariance = list(np.diag([n.acc_noise_std ** 2] * 3).ravel())
+        msg.orientation_covariance, msg.angular_velocity_covariance, msg.linear_acceleration_covariance = \
+            self._imu_cov
         self.pub_imu.publish(msg)
 
     def publish_joints(self, stamp: Time) -> None:

@@ -1,33 +1,36 @@
-"""Ray-cast depth camera for a MuJoCo world (ROS-free).
+"""Ray-cast depth camera for a MuJoCo world (ROS-free: numpy + mujoco only).
 
 The camera casts one ray per pixel from a MuJoCo *site* and returns a point cloud.
 
 World contract (geom groups):
 
-* group 0 -- obstacles, stones, planes: cast with :func:`mujoco.mj_multiRay` (group 0 only);
-* group 1 -- the robot itself: never seen by the camera;
-* group 2 -- the terrain height field(s) (``mjGEOM_HFIELD``): intersected analytically in numpy,
-  because ``mj_multiRay`` is slow on large grids.  The surface is the one MuJoCo collides with
-  and ray-casts against: each grid cell split into two triangles along the diagonal from
-  vertex (row r, col c) to (r+1, c+1) (``hfield_interp="triangles"``, default), or optionally
-  a bilinear patch (``"bilinear"``).  The base box under the surface (down to ``-size[3]``) and
-  its side walls are solid too, as in MuJoCo.
+* group 0 -- obstacles, stones, planes: cast with :func:`mujoco.mj_multiRay` (group 0 only,
+  static geoms included).  As with :func:`mujoco.mj_ray`, geoms whose rgba alpha is 0 are
+  invisible.  A height field put in group 0 would also be seen, at mj_multiRay's (slow) speed.
+* group 1 -- the robot itself: never seen.
+* group 2 -- the terrain height field(s) (``mjGEOM_HFIELD``), intersected analytically in
+  numpy because ``mj_multiRay`` is slow on large grids (other geom types in group 2 are not
+  seen).  The default surface (``hfield_interp="triangles"``) is the one MuJoCo collides with
+  and ray-casts against: every grid cell is split into two triangles along the diagonal from
+  vertex (row r, col c) to (r+1, c+1); the hits agree with ``mj_ray`` to ~1e-5 m.  The option
+  ``"bilinear"`` uses bilinear patches instead (a smoother, slightly different surface).  The
+  base under the surface (down to ``-size[3]``) and its side walls are solid, as in MuJoCo.  A
+  camera inside that solid sees nothing.  The grid is read at construction: call
+  :meth:`DepthCamera.refresh_hfield` after changing ``model.hfield_data``.  The geom's pose is
+  read from ``data`` every frame.
 * groups 3-5 are not seen.
 
-As with :func:`mujoco.mj_ray`, group-0 geoms whose rgba alpha is 0 are invisible to the camera.
-The height field grid is read once at construction; call :meth:`DepthCamera.refresh_hfield`
-after changing ``model.hfield_data`` (the geom's pose is read from ``data`` every frame).
-
-Frames: the site follows MuJoCo's camera convention (looks along its local -z, +x right,
-+y up).  Output points are in the **REP-103 optical frame** of that site (x right, y down,
-z forward), i.e. the site frame rotated 180 degrees about its x axis; publish them with an
-optical ``frame_id``.  Pixel (row j, col i) looks along ((i - cx) / f, (j - cy) / f, 1) in the
-optical frame with cx = (W - 1) / 2, cy = (H - 1) / 2 and f = (W / 2) / tan(fov / 2)
-(see :attr:`DepthCamera.intrinsics`).
+Frames: the site follows MuJoCo's camera convention: it looks along its local -z, with +x
+right and +y up.  Output points are in the **REP-103 optical frame** of that site: x right,
+y down, z forward (the site frame turned 180 degrees about its x axis), ready to publish with
+an optical ``frame_id``.  Pixel (row j, col i) looks along ((i - cx) / f, (j - cy) / f, 1) in
+the optical frame, with cx = (W - 1) / 2, cy = (H - 1) / 2 and f = (W / 2) / tan(fov / 2)
+(:attr:`DepthCamera.intrinsics`, square pixels).
 
 Ranges: ``min_range`` / ``max_range`` bound the *depth* (optical z) of a return, as in a depth
-image; rays with no hit in that band are dropped.  Gaussian depth noise (``noise_std``, seeded)
-is added to the depth of each return after range gating; the point moves along its ray.
+image, not the slant range; rays with no hit in that band are dropped.  Gaussian depth noise
+(``noise_std``, seeded, one draw per pixel and frame) is added after range gating, and moves a
+point along its ray.
 """
 from __future__ import annotations
 
@@ -106,6 +109,7 @@ class _HeightField:
     """
 
     _EPS = 1e-4                                            # m, margin of the free / solid tests
+    _TOUCH = 1e-6                                          # m, a gap this small counts as a hit
 
     def __init__(self, model: mujoco.MjModel, geom_id: int, interp: str, seg_cells: int = 4) -> None:
         if seg_cells < 1:
@@ -157,7 +161,7 @@ class _HeightField:
         fy = gy - fl_y
         fl_y *= self.ncol - 1
         fl_y += fl_x
-        return fl_y.astype(np.int32), fx, fy
+        return fl_y.astype(np.intp), fx, fy
 
     def _gap(self, gx: np.ndarray, gy: np.ndarray, z: np.ndarray) -> np.ndarray:
         """Height of ray points above the surface (grid coords gx, gy; z in metres; float32)."""
@@ -221,7 +225,20 @@ class _HeightField:
         t_solid = np.minimum.reduceat(np.where(solid, ta, f32(np.inf)), offs)   # the hit is no later
         cand = (zc - reach <= bnd[:, 0] + f32(self._EPS)) & (ta < t_solid[ray])
         keep = np.flatnonzero(cand)
-        ray, ta, tb = ray[keep], ta[keep], tb[keep]
+        ray, ta, tb, bnd = ray[keep], ta[keep], tb[keep], bnd[keep]
+        # Trim each candidate to where the ray is within its window's height band: above the
+        # band it is free; below it, it is inside the solid, so the crossing comes before.
+        dzc = dz[ray]
+        down, up = dzc < -1e-6, dzc > 1e-6
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t_top = (bnd[:, 0] + f32(self._EPS) - oz) / dzc
+            t_bot = (bnd[:, 1] - f32(self._EPS) - oz) / dzc
+        ta = np.where(down, np.maximum(ta, t_top), ta)
+        tb = np.where(down, np.minimum(tb, t_bot), np.where(up, np.minimum(tb, t_top), tb))
+        tb = np.maximum(tb, ta)
+        # Exact-pass width class: pieces up to half a segment long need about half the events.
+        half = (self.seg_cells + 1) // 2
+        short = (tb - ta) <= f32(half * min(self.cx, self.cy))
 
         # Exact passes over candidate segments, nearest first: ranks 0, 1, then all others.
         rank = np.arange(ray.size) - np.searchsorted(ray, ray)
@@ -231,8 +248,12 @@ class _HeightField:
             pick = pick[np.isinf(t_hit[ray[pick]])]
             if pick.size == 0:
                 break
+            th = np.empty(pick.size, dtype=f32)
+            for sel, cells in ((short[pick], half), (~short[pick], self.seg_cells)):
+                if sel.any():
+                    p, r = pick[sel], ray[pick[sel]]
+                    th[sel] = self._exact(ta[p], tb[p], gox, goy, oz, gdx[r], gdy[r], dz[r], cells)
             r = ray[pick]
-            th = self._exact(ta[pick], tb[pick], gox, goy, oz, gdx[r], gdy[r], dz[r])
             hit = np.flatnonzero(np.isfinite(th))
             rh = r[hit]
             first = np.ones(rh.size, dtype=bool)          # nearest hit segment of each ray
@@ -243,10 +264,13 @@ class _HeightField:
         return out
 
     def _exact(self, ta: np.ndarray, tb: np.ndarray, gox: float, goy: float, oz: float,
-               gdx: np.ndarray, gdy: np.ndarray, dz: np.ndarray) -> np.ndarray:
-        """First surface crossing on each ray piece [ta, tb] (inf where none), float32."""
-        n_line = self.seg_cells + 1                       # grid lines a segment can cross
-        n_diag = math.ceil(self.seg_cells * math.sqrt(2.0)) + 1
+               gdx: np.ndarray, gdy: np.ndarray, dz: np.ndarray, cells: int) -> np.ndarray:
+        """First surface crossing on each ray piece [ta, tb] (inf where none), float32.
+
+        Pieces are at most ``cells`` (smaller) cell sizes long.
+        """
+        n_line = cells + 1                                # grid lines a piece can cross
+        n_diag = math.ceil(cells * math.sqrt(2.0)) + 1
         f32 = np.float32
         t = np.empty((ta.size, 2 + 2 * n_line + n_diag), dtype=f32)
         t[:, 0] = ta
@@ -266,7 +290,7 @@ class _HeightField:
         np.minimum(t, tb[:, None], out=t)
         t.sort(axis=1)
         gap = self._gap(gox + t * gdx[:, None], goy + t * gdy[:, None], oz + t * dz[:, None])
-        below = gap <= 0.0
+        below = gap <= f32(self._TOUCH)
         k = below.argmax(axis=1)
         rows = np.arange(t.shape[0])
         kp = np.maximum(k - 1, 0)
@@ -279,12 +303,14 @@ class _HeightField:
 
 
 class DepthCamera:
-    """Ray-cast depth camera at MuJoCo site ``site_name``.
+    """Ray-cast depth camera at MuJoCo site ``site_name`` (see the module docstring).
 
     ``capture(data)`` returns an (N, 3) float32 array of points in the camera's REP-103 optical
     frame (x right, y down, z forward), one per ray whose depth lies in
-    [``min_range``, ``max_range``]; rays are in image order (row-major, top row first).
-    ``data`` must have up-to-date kinematics (after ``mj_forward`` / ``mj_step``).
+    [``min_range``, ``max_range``], in image order (row-major, top row first).  ``data`` must
+    have up-to-date kinematics (after ``mj_forward`` / ``mj_step``).  Ray directions are
+    computed once, here.  ``hfield_seg_cells`` tunes the height-field culling (speed only).
+    Not thread-safe (reuses buffers); use one instance per thread.
     """
 
     def __init__(self, model: mujoco.MjModel, cfg: DepthCameraConfig | None = None,

@@ -41,6 +41,7 @@ class SimConfig:
     world: str = spec("wild", doc="world name in config/worlds or a path to a world YAML")
     seed: int = spec(0, ge=0, le=2**31 - 1)
     mode: str = spec("realtime", choices=("realtime", "lockstep"))
+    start_paused: bool = spec(False, doc="start paused (resume with the /sim/pause service)")
     lockstep_timeout_s: float = spec(1.0, gt=0.0, le=60.0,
                                      doc="lockstep: wall seconds to wait for a command before advancing anyway")
     contact_force_threshold_n: float = spec(5.0, ge=0.0, le=200.0, doc="foot in contact above this normal force, N")

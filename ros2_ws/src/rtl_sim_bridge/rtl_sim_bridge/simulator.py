@@ -78,6 +78,8 @@ class Simulator:
         self._base = m.body("base").id
         self._foot_geoms = np.array([m.geom(name).id for name in FOOT_GEOMS])
         self._robot_bodies = self._subtree(self._base)
+        obstacle_names = {o.name for o in self.world.obstacles}
+        self._obstacle_geoms = {g for g in range(m.ngeom) if m.geom(g).name in obstacle_names}
         rc = self.robot_cfg
         self.limits = MotorLimits(
             names=tuple(JOINT_NAMES),
@@ -223,20 +225,16 @@ class Simulator:
         return gt.height < self.cfg.fall_height_m or max(abs(roll), abs(pitch)) > self.cfg.fall_tilt_rad
 
     def body_collisions(self, min_force_n: float = 1.0) -> list[str]:
-        """Names of world geoms touched by a non-foot robot geom with more than ``min_force_n``."""
+        """Obstacles (rocks, trees, stones) touched by a non-foot robot geom with > ``min_force_n`` N."""
         d, m = self.data, self.model
         hits, wrench = [], np.zeros(6)
         feet = set(self._foot_geoms.tolist())
         for i in range(d.ncon):
             con = d.contact[i]
-            b1, b2 = m.geom_bodyid[con.geom1], m.geom_bodyid[con.geom2]
-            r1, r2 = b1 in self._robot_bodies, b2 in self._robot_bodies
-            if r1 == r2:
-                continue
-            robot_geom, other = (con.geom1, con.geom2) if r1 else (con.geom2, con.geom1)
-            if robot_geom in feet or m.geom_type[other] == mujoco.mjtGeom.mjGEOM_HFIELD:
-                continue
-            mujoco.mj_contactForce(m, d, i, wrench)
-            if abs(wrench[0]) > min_force_n:
-                hits.append(m.geom(other).name)
+            for robot_geom, other in ((con.geom1, con.geom2), (con.geom2, con.geom1)):
+                if (other in self._obstacle_geoms and robot_geom not in feet
+                        and m.geom_bodyid[robot_geom] in self._robot_bodies):
+                    mujoco.mj_contactForce(m, d, i, wrench)
+                    if abs(wrench[0]) > min_force_n:
+                        hits.append(m.geom(other).name)
         return hits
