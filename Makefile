@@ -27,10 +27,10 @@ test: $(STAMP)
 	$(PY) -m pytest tests $(PYTEST_ARGS)
 
 demo: $(STAMP)
-	$(PY) -m rtl_sim_bridge.demo
+	$(PY) -m rtl_bringup.cli demo
 
 bench: $(STAMP)
-	$(PY) -m rtl_sim_bridge.bench
+	$(PY) bench/run.py
 
 clean:
 	rm -rf build runs .pytest_cache

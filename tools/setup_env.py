@@ -32,7 +32,7 @@ PY = VENV / "bin" / "python"
 STAMP = VENV / ".rtl-setup.json"
 SRC = ROOT / "ros2_ws" / "src"
 BUILD = ROOT / "build"
-PY_PACKAGES = ("rtl_common", "rtl_sim_bridge", "rtl_sensing", "rtl_navigation", "rtl_locomotion")
+PY_PACKAGES = ("rtl_common", "rtl_sim_bridge", "rtl_sensing", "rtl_navigation", "rtl_locomotion", "rtl_bringup")
 BAKED_PY_INCLUDE = "/opt/python/cp311-cp311/include/python3.11"
 BAKED_NUMPY_INCLUDE = "/opt/python/cp311-cp311/lib/python3.11/site-packages/numpy/_core/include"
 

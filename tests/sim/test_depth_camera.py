@@ -257,7 +257,7 @@ def test_hfield_hits_lie_on_the_surface(interp):
     on_top = (np.abs(world[:, 0]) < HF_SIZE[0] - 1e-3) & (np.abs(world[:, 1]) < HF_SIZE[1] - 1e-3)
     assert on_top.sum() > 100
     p = world[on_top]
-    assert np.abs(p[:, 2] - _surface_height(model, p[:, 0], p[:, 1], interp)).max() < 1e-3
+    assert np.abs(p[:, 2] - _surface_height(model, p[:, 0], p[:, 1], interp)).max() < 1e-4   # ~1e-6
     if interp == "bilinear":                    # a different surface, but close on this grid
         ref = _mj_ray_ranges(model, data, *_world_rays(cam, data))
         ours = cam.ranges(data)

@@ -12,10 +12,12 @@ World contract (geom groups):
   numpy because ``mj_multiRay`` is slow on large grids (other geom types in group 2 are not
   seen).  The default surface (``hfield_interp="triangles"``) is the one MuJoCo collides with
   and ray-casts against: every grid cell is split into two triangles along the diagonal from
-  vertex (row r, col c) to (r+1, c+1); the hits agree with ``mj_ray`` to ~1e-5 m.  The option
-  ``"bilinear"`` uses bilinear patches instead (a smoother, slightly different surface).  The
-  base under the surface (down to ``-size[3]``) and its side walls are solid, as in MuJoCo.  A
-  camera inside that solid sees nothing.  The grid is read at construction: call
+  vertex (row r, col c) to (r+1, c+1); the hits agree with ``mj_ray`` to ~1e-5 m (no coarse
+  march can miss a thin ridge: free space is skipped only where a conservative max / min
+  bound proves it empty).  The option ``"bilinear"`` uses bilinear patches instead (a
+  smoother, slightly different surface than the one MuJoCo simulates).  The base under the
+  surface (down to ``-size[3]``) and its side walls are solid, as in MuJoCo; a camera inside
+  that solid sees nothing.  The grid is read at construction: call
   :meth:`DepthCamera.refresh_hfield` after changing ``model.hfield_data``.  The geom's pose is
   read from ``data`` every frame.
 * groups 3-5 are not seen.
@@ -97,15 +99,15 @@ def _window_extreme(elev: np.ndarray, radius: int, fn: Any) -> np.ndarray:
 class _HeightField:
     """Exact ray intersection with one MuJoCo height field geom, vectorised in numpy.
 
-    Each ray is clipped to the solid's bounding box and cut into segments ``seg_cells`` grid
-    cells long.  A segment is *free* when it runs above the highest vertex, and *solid* when it
-    runs below the lowest vertex, of the grid window it can reach from its midpoint (max / min
-    tables built once); the first solid segment bounds the hit.  The *candidate* segments before
-    it are then examined exactly, nearest first: along a ray, the gap to the surface is linear
-    between the crossings of grid lines and cell diagonals, so the gap is evaluated at those
-    crossings and its first sign change is interpolated linearly.  That is exact for MuJoCo's
-    triangles (and second order in the cell fraction for bilinear patches).  The per-sample
-    arithmetic runs in float32 (errors ~1e-5 m).
+    Each ray is clipped to the solid's bounding box and cut into segments spanning
+    ``seg_cells`` grid cells horizontally.  A segment is *free* when it runs above the highest
+    vertex, and *solid* when it runs below the lowest vertex, of the grid window it can reach
+    from its midpoint (max / min tables built once); the first solid segment bounds the hit.
+    The *candidate* segments before it are then examined exactly, nearest first: along a ray,
+    the gap to the surface is linear between the crossings of grid lines and cell diagonals, so
+    the gap is evaluated at those crossings and its first sign change is interpolated linearly
+    (exact for MuJoCo's triangles; for bilinear patches the gap is quadratic there, and a few
+    regula falsi steps finish the job).  The per-sample arithmetic runs in float32 (~1e-5 m).
     """
 
     _EPS = 1e-4                                            # m, margin of the free / solid tests
@@ -208,14 +210,17 @@ class _HeightField:
         tn, tf = tn[live].astype(f32), tf[live].astype(f32)
         gdx, gdy, dz = gdx[live].astype(f32), gdy[live].astype(f32), dz[live].astype(f32)
 
-        # Cull: all segments of all rays, flat, ray-major, nearest first.
-        seg = f32(self.seg_len)
+        # Cull: all segments of all rays, flat, ray-major, nearest first.  A segment spans
+        # seg_cells (smaller) cell sizes horizontally: steep rays get longer segments.
+        horiz = np.sqrt(d[live, 0] ** 2 + d[live, 1] ** 2).astype(f32)
+        seg = f32(self.seg_len) / np.maximum(horiz, f32(0.05))
         nseg = np.maximum(1, np.ceil((tf - tn) / seg).astype(np.int64))
         offs = np.cumsum(nseg) - nseg
         ray = np.repeat(np.arange(live.size), nseg)
         j = np.arange(ray.size) - np.repeat(offs, nseg)
-        ta = np.repeat(tn, nseg) + j.astype(f32) * seg
-        tb = np.minimum(ta + seg, np.repeat(tf, nseg))
+        seg_r = np.repeat(seg, nseg)
+        ta = np.repeat(tn, nseg) + j.astype(f32) * seg_r
+        tb = np.minimum(ta + seg_r, np.repeat(tf, nseg))
         mid = (ta + tb) * f32(0.5)
         zc = oz + mid * np.repeat(dz, nseg)
         reach = (tb - ta) * f32(0.5) * np.repeat(np.abs(dz), nseg)
@@ -225,20 +230,7 @@ class _HeightField:
         t_solid = np.minimum.reduceat(np.where(solid, ta, f32(np.inf)), offs)   # the hit is no later
         cand = (zc - reach <= bnd[:, 0] + f32(self._EPS)) & (ta < t_solid[ray])
         keep = np.flatnonzero(cand)
-        ray, ta, tb, bnd = ray[keep], ta[keep], tb[keep], bnd[keep]
-        # Trim each candidate to where the ray is within its window's height band: above the
-        # band it is free; below it, it is inside the solid, so the crossing comes before.
-        dzc = dz[ray]
-        down, up = dzc < -1e-6, dzc > 1e-6
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t_top = (bnd[:, 0] + f32(self._EPS) - oz) / dzc
-            t_bot = (bnd[:, 1] - f32(self._EPS) - oz) / dzc
-        ta = np.where(down, np.maximum(ta, t_top), ta)
-        tb = np.where(down, np.minimum(tb, t_bot), np.where(up, np.minimum(tb, t_top), tb))
-        tb = np.maximum(tb, ta)
-        # Exact-pass width class: pieces up to half a segment long need about half the events.
-        half = (self.seg_cells + 1) // 2
-        short = (tb - ta) <= f32(half * min(self.cx, self.cy))
+        ray, ta, tb = ray[keep], ta[keep], tb[keep]
 
         # Exact passes over candidate segments, nearest first: ranks 0, 1, then all others.
         rank = np.arange(ray.size) - np.searchsorted(ray, ray)
@@ -248,12 +240,8 @@ class _HeightField:
             pick = pick[np.isinf(t_hit[ray[pick]])]
             if pick.size == 0:
                 break
-            th = np.empty(pick.size, dtype=f32)
-            for sel, cells in ((short[pick], half), (~short[pick], self.seg_cells)):
-                if sel.any():
-                    p, r = pick[sel], ray[pick[sel]]
-                    th[sel] = self._exact(ta[p], tb[p], gox, goy, oz, gdx[r], gdy[r], dz[r], cells)
             r = ray[pick]
+            th = self._exact(ta[pick], tb[pick], gox, goy, oz, gdx[r], gdy[r], dz[r])
             hit = np.flatnonzero(np.isfinite(th))
             rh = r[hit]
             first = np.ones(rh.size, dtype=bool)          # nearest hit segment of each ray
@@ -264,13 +252,10 @@ class _HeightField:
         return out
 
     def _exact(self, ta: np.ndarray, tb: np.ndarray, gox: float, goy: float, oz: float,
-               gdx: np.ndarray, gdy: np.ndarray, dz: np.ndarray, cells: int) -> np.ndarray:
-        """First surface crossing on each ray piece [ta, tb] (inf where none), float32.
-
-        Pieces are at most ``cells`` (smaller) cell sizes long.
-        """
-        n_line = cells + 1                                # grid lines a piece can cross
-        n_diag = math.ceil(cells * math.sqrt(2.0)) + 1
+               gdx: np.ndarray, gdy: np.ndarray, dz: np.ndarray) -> np.ndarray:
+        """First surface crossing on each ray piece [ta, tb] (inf where none), float32."""
+        n_line = self.seg_cells + 1                       # grid lines a segment can cross
+        n_diag = math.ceil(self.seg_cells * math.sqrt(2.0)) + 1
         f32 = np.float32
         t = np.empty((ta.size, 2 + 2 * n_line + n_diag), dtype=f32)
         t[:, 0] = ta
@@ -296,10 +281,24 @@ class _HeightField:
         kp = np.maximum(k - 1, 0)
         g0, g1 = gap[rows, kp], gap[rows, k]
         t0, t1 = t[rows, kp], t[rows, k]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            frac = np.where((k > 0) & (g0 - g1 > 0.0), g0 / (g0 - g1), f32(1.0))
-        th = t0 + np.clip(frac, 0.0, 1.0) * (t1 - t0)
+        th = self._interpolate(t0, t1, g0, g1, k > 0)
+        if self.bilinear:
+            # Between two events the gap is quadratic (one cell): a few regula falsi steps.
+            for _ in range(3):
+                gm = self._gap(gox + th * gdx, goy + th * gdy, oz + th * dz)
+                above = gm > 0.0
+                t0, g0 = np.where(above, th, t0), np.where(above, gm, g0)
+                t1, g1 = np.where(above, t1, th), np.where(above, g1, gm)
+                th = self._interpolate(t0, t1, g0, g1, k > 0)
         return np.where(below[rows, k], th, f32(np.inf))
+
+    @staticmethod
+    def _interpolate(t0: np.ndarray, t1: np.ndarray, g0: np.ndarray, g1: np.ndarray,
+                     bracket: np.ndarray) -> np.ndarray:
+        """Zero of the line through (t0, g0) and (t1, g1); t1 where there is no bracket."""
+        with np.errstate(divide="ignore", invalid="ignore"):
+            frac = np.where(bracket & (g0 - g1 > 0.0), g0 / (g0 - g1), np.float32(1.0))
+        return t0 + np.clip(frac, 0.0, 1.0) * (t1 - t0)
 
 
 class DepthCamera:
@@ -405,13 +404,13 @@ class DepthCamera:
 
 def bench_depth_camera(model: mujoco.MjModel, data: mujoco.MjData, cfg: DepthCameraConfig | None = None,
                        n: int = 50, site_name: str = "depth_camera") -> dict[str, Any]:
-    """Time ``n`` frames (ms per frame, one thread) of the camera and of the alternatives.
+    """Time ``n`` frames (ms per frame, one thread) of the camera and of the alternative.
 
-    Keys: ``mean_ms`` / ``p99_ms`` for :meth:`DepthCamera.capture`; ``multiray_ms`` and
-    ``hfield_ms`` (means of the two parts); ``multiray_all_mean_ms`` / ``multiray_all_p99_ms``
-    for a single ``mj_multiRay`` over groups 0 and 2 (height field included);
-    ``max_abs_diff_m`` / ``mismatch_rays`` comparing the two ways' ranges; ``n_rays`` and
-    ``n_points`` of the last frame.
+    Runs ``mj_forward`` on ``data`` first.  Keys: ``mean_ms`` / ``p99_ms`` for
+    :meth:`DepthCamera.capture`; ``multiray_ms`` and ``hfield_ms`` (means of the two parts);
+    ``multiray_all_mean_ms`` / ``multiray_all_p99_ms`` for a single ``mj_multiRay`` over groups
+    0 and 2 (height field included) in the same run; ``max_abs_diff_m`` / ``mismatch_rays``
+    comparing the two ways' noise-free ranges; ``n_rays``; ``n_points`` of one frame.
     """
     cam = DepthCamera(model, cfg, site_name=site_name)
     mujoco.mj_forward(model, data)
