@@ -254,17 +254,22 @@ class _HeightField:
     def _exact(self, ta: np.ndarray, tb: np.ndarray, gox: float, goy: float, oz: float,
                gdx: np.ndarray, gdy: np.ndarray, dz: np.ndarray) -> np.ndarray:
         """First surface crossing on each ray piece [ta, tb] (inf where none), float32."""
-        n_line = self.seg_cells + 1                       # grid lines a segment can cross
-        n_diag = math.ceil(self.seg_cells * math.sqrt(2.0)) + 1
         f32 = np.float32
-        t = np.empty((ta.size, 2 + 2 * n_line + n_diag), dtype=f32)
+        # Grid lines x = k, y = k and cell diagonals x - y = k crossed by the pieces: per family
+        # the first k above the lower end, and as many as the longest piece crosses.
+        families = []
+        for o0, s in ((gox, gdx), (goy, gdy), (gox - goy, gdx - gdy)):
+            va, vb = o0 + ta * s, o0 + tb * s
+            k0 = np.floor(np.minimum(va, vb))
+            count = int((np.floor(np.maximum(va, vb)) - k0).max(initial=0.0))
+            if count > 0:
+                families.append((o0, s, k0, count))
+        t = np.empty((ta.size, 2 + sum(f[3] for f in families)), dtype=f32)
         t[:, 0] = ta
         t[:, 1] = tb
         col = 2
         with np.errstate(over="ignore"):
-            # Grid lines x = k, y = k and cell diagonals x - y = k crossed by the piece.
-            for o0, s, count in ((gox, gdx, n_line), (goy, gdy, n_line), (gox - goy, gdx - gdy, n_diag)):
-                k0 = np.floor(np.minimum(o0 + ta * s, o0 + tb * s))
+            for o0, s, k0, count in families:
                 k0 += f32(1.0 - o0)
                 inv = f32(1.0) / np.where(np.abs(s) < 1e-9, f32(1e-9), s)   # huge t: clipped below
                 blk = t[:, col:col + count]

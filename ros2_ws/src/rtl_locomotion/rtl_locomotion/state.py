@@ -1,0 +1,112 @@
+"""Robot state, desired state and tracking error (REFERENCE §1), ROS-free.
+
+Frames: world (z up); body (the trunk, x forward); heading = world rotated by yaw only.
+State vector ``s = [h, roll, pitch, yaw, vx, vy, vz, wx, wy, wz]`` (10): h is the base height
+above the ground under the robot (m), roll/pitch/yaw ZYX Euler angles (rad), linear (m/s) and
+angular (rad/s) velocities expressed in the heading frame.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from rtl_locomotion.locomotion_config import LocomotionConfig
+
+STATE_DIM = 10
+I_H, I_ROLL, I_PITCH, I_YAW, I_VX, I_VY, I_VZ, I_WX, I_WY, I_WZ = range(STATE_DIM)
+
+
+def quat_to_matrix(q: np.ndarray) -> np.ndarray:
+    """Rotation matrix (body -> world) of a unit quaternion (w, x, y, z)."""
+    w, x, y, z = (float(v) for v in q)
+    n = w * w + x * x + y * y + z * z
+    s = 2.0 / n if n > 0.0 else 0.0
+    return np.array([
+        [1 - s * (y * y + z * z), s * (x * y - w * z), s * (x * z + w * y)],
+        [s * (x * y + w * z), 1 - s * (x * x + z * z), s * (y * z - w * x)],
+        [s * (x * z - w * y), s * (y * z + w * x), 1 - s * (x * x + y * y)],
+    ])
+
+
+def quat_to_rpy(q: np.ndarray) -> np.ndarray:
+    """(roll, pitch, yaw) in rad of a unit quaternion (w, x, y, z), ZYX convention."""
+    w, x, y, z = (float(v) for v in q)
+    roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+    pitch = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
+    yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    return np.array([roll, pitch, yaw])
+
+
+def rot_z(yaw: float) -> np.ndarray:
+    """Rotation about z by ``yaw`` (rad)."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+@dataclass
+class RobotState:
+    """Estimated base state (what the controller sees)."""
+
+    stamp: float                 # s
+    position: np.ndarray         # (3,) world, m
+    height: float                # base height above the ground under the robot, m
+    quat_wxyz: np.ndarray        # (4,) base orientation (body -> world)
+    rpy: np.ndarray              # (3,) roll, pitch, yaw, rad (ZYX)
+    v_world: np.ndarray          # (3,) base linear velocity, world frame, m/s
+    w_body: np.ndarray           # (3,) base angular velocity, body frame, rad/s
+
+    @property
+    def rotation(self) -> np.ndarray:
+        """Body -> world rotation matrix."""
+        return quat_to_matrix(self.quat_wxyz)
+
+    @property
+    def yaw(self) -> float:
+        return float(self.rpy[2])
+
+    @property
+    def heading_rotation(self) -> np.ndarray:
+        """Heading -> world rotation (yaw only)."""
+        return rot_z(self.yaw)
+
+    @property
+    def v_heading(self) -> np.ndarray:
+        """Linear velocity in the heading frame (world velocity rotated by -yaw), m/s."""
+        return self.heading_rotation.T @ np.asarray(self.v_world, dtype=float)
+
+    @property
+    def w_heading(self) -> np.ndarray:
+        """Angular velocity in the heading frame, rad/s."""
+        return self.heading_rotation.T @ (self.rotation @ np.asarray(self.w_body, dtype=float))
+
+    @property
+    def s(self) -> np.ndarray:
+        """The 10-vector [h, roll, pitch, yaw, vx, vy, vz, wx, wy, wz] (velocities in the heading frame)."""
+        return np.concatenate(([self.height], self.rpy, self.v_heading, self.w_heading))
+
+    @classmethod
+    def from_ground_truth(cls, gt: Any) -> "RobotState":
+        """From ``Simulator.ground_truth()`` (privileged: tests and metrics only)."""
+        quat = np.asarray(gt.quat_wxyz, dtype=float).copy()
+        return cls(stamp=float(gt.stamp), position=np.asarray(gt.pos, dtype=float).copy(), height=float(gt.height),
+                   quat_wxyz=quat, rpy=quat_to_rpy(quat), v_world=np.asarray(gt.lin_vel_world, dtype=float).copy(),
+                   w_body=np.asarray(gt.ang_vel_body, dtype=float).copy())
+
+
+def desired_state(vx_ref: float, wz_ref: float, cfg: LocomotionConfig) -> np.ndarray:
+    """s_d: h = cfg.desired.height, vx = vx_ref, wz = wz_ref, all else 0."""
+    sd = np.zeros(STATE_DIM)
+    sd[I_H] = cfg.desired.height
+    sd[I_VX] = vx_ref
+    sd[I_WZ] = wz_ref
+    return sd
+
+
+def tracking_error(s: np.ndarray, s_d: np.ndarray) -> np.ndarray:
+    """e = s - s_d with e_yaw = 0 (heading is steered through wz)."""
+    e = np.asarray(s, dtype=float) - np.asarray(s_d, dtype=float)
+    e[I_YAW] = 0.0
+    return e
