@@ -92,6 +92,7 @@ class SwingConfig:
     gravity_compensation: bool = spec(True, doc="add leg gravity torques to swing legs")
     min_leg_length: float = spec(0.12, gt=0.0, le=0.5, doc="IK clamps the hip-foot distance to at least this, m")
     max_leg_length_ratio: float = spec(0.995, gt=0.5, le=1.0, doc="IK clamps at this fraction of full reach")
+    jacobian_damping: float = spec(1e-4, ge=0.0, le=1.0, doc="damped least squares for dq = J^-1 v, m^2")
 
 
 @dataclass

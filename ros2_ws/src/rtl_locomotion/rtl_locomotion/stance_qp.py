@@ -1,0 +1,188 @@
+"""Stance-force distribution as a QP (OSQP), ROS-free.
+
+Conventions:
+
+- Forces ``f`` (4 feet x 3, world frame, N) are ground-reaction forces: what the ground exerts
+  on the foot (fz > 0 pushes the robot up). The joint torques that realise them are
+  ``tau = -J' f`` (J = d foot position / d q in world axes): the leg pushes the ground with -f.
+- Foot positions ``r`` are relative to the robot's CoM, world axes, m.
+- Wrench ``A f`` (6): net force (3) and net moment about the CoM (3), world axes:
+  ``A = [[I, I, I, I], [[r_1]x, [r_2]x, [r_3]x, [r_4]x]]``.
+- Desired wrench from the action ``a = [a_v, a_w]`` (read in the action frame, rotation
+  ``R_a`` to world: body or heading, see the config):
+  ``b = [m (R_a a_v + g e_z), I_w R_a a_w]`` with ``I_w = R I_body R'`` (gyroscopic term neglected).
+- Achieved acceleration: ``A f`` converted back the same way (``a_v = R_a' ((A f)_force / m - g e_z)``,
+  ``a_w = R_a' I_w^-1 (A f)_moment``).
+
+QP (variables f, 12):
+
+    minimise   ||W (A f - b)||^2 + reg ||f||^2
+    subject to loaded foot:   fz_min <= fz <= fz_max,  |fx| <= mu fz,  |fy| <= mu fz  (pyramid)
+               unloaded foot: f = 0
+
+Set up once with a fixed sparsity pattern (dense upper-triangular P, fixed constraint matrix
+of 12 bound rows + 16 pyramid rows); each tick updates ``Px``, ``q``, ``l``, ``u`` in place and
+solves warm-started. OSQP is accurate to its tolerances; the solution is then projected exactly
+onto the constraints (fz clipped to its bounds, fx, fy to the pyramid, unloaded feet zeroed),
+so every returned force satisfies the constraints to machine precision. If OSQP does not report
+``solved`` the closed-form fallback (stance_lsq.py) is used and reported.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import osqp
+import scipy.sparse as sp
+
+from rtl_locomotion.locomotion_config import BodyConfig, StanceConfig
+
+N_FEET = 4
+N_VAR = 12
+_OK = ("solved",)
+
+
+@dataclass
+class StanceResult:
+    """Output of one force distribution."""
+
+    forces: np.ndarray          # (4, 3) ground-reaction forces, world frame, N
+    status: str                 # solver status ("solved", "no_stance", "lsq", ...)
+    solve_time: float           # wall time of update + solve (s)
+    a_desired: np.ndarray       # (6,) the acceleration asked for (action frame)
+    a_achieved: np.ndarray      # (6,) the acceleration A f realises (action frame)
+    wrench_desired: np.ndarray  # (6,) b, world
+    wrench_achieved: np.ndarray  # (6,) A f, world
+    fallback: bool = False      # True if the QP failed and the closed form was used
+    iterations: int = 0
+
+
+def skew(v: np.ndarray) -> np.ndarray:
+    """[v]x such that [v]x u = v x u."""
+    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+
+
+def wrench_matrix(r: np.ndarray) -> np.ndarray:
+    """A (6, 12) mapping stacked foot forces to net force and moment about the CoM."""
+    a = np.zeros((6, N_VAR))
+    for i in range(N_FEET):
+        a[0:3, 3 * i:3 * i + 3] = np.eye(3)
+        a[3:6, 3 * i:3 * i + 3] = skew(r[i])
+    return a
+
+
+class RigidBody:
+    """Single-rigid-body mapping between accelerations and CoM wrenches."""
+
+    def __init__(self, body: BodyConfig) -> None:
+        self.mass = body.mass
+        self.gravity = body.gravity
+        self.inertia = np.asarray(body.inertia, dtype=float).reshape(3, 3)
+        self._gvec = np.array([0.0, 0.0, body.gravity])
+
+    def desired_wrench(self, a: np.ndarray, r_action: np.ndarray, r_body: np.ndarray) -> np.ndarray:
+        """b (6,) world, for action a (6,) read in the frame ``r_action`` (-> world)."""
+        i_w = r_body @ self.inertia @ r_body.T
+        lin = self.mass * (r_action @ a[:3] + self._gvec)
+        ang = i_w @ (r_action @ a[3:])
+        return np.concatenate((lin, ang))
+
+    def accel_from_wrench(self, w: np.ndarray, r_action: np.ndarray, r_body: np.ndarray) -> np.ndarray:
+        """Inverse of :meth:`desired_wrench`: the acceleration (action frame) a wrench realises."""
+        i_w = r_body @ self.inertia @ r_body.T
+        a_v = r_action.T @ (w[:3] / self.mass - self._gvec)
+        a_w = r_action.T @ np.linalg.solve(i_w, w[3:])
+        return np.concatenate((a_v, a_w))
+
+
+def project_forces(f: np.ndarray, loaded: np.ndarray, mu: float, fz_min: float, fz_max: float) -> np.ndarray:
+    """Exact projection-by-clipping onto the constraint set (returns a new (4, 3) array)."""
+    f = np.array(f, dtype=float).reshape(N_FEET, 3)
+    f[:, 2] = np.clip(f[:, 2], fz_min, fz_max)
+    lim = mu * f[:, 2]
+    f[:, 0] = np.clip(f[:, 0], -lim, lim)
+    f[:, 1] = np.clip(f[:, 1], -lim, lim)
+    f[~np.asarray(loaded, dtype=bool)] = 0.0
+    return f
+
+
+class StanceQP:
+    """OSQP force distribution with a fixed sparsity pattern, updated in place every tick."""
+
+    def __init__(self, cfg: StanceConfig, body: BodyConfig) -> None:
+        self.cfg = cfg
+        self.body = RigidBody(body)
+        self.weights_sq = np.asarray(cfg.wrench_weights, dtype=float) ** 2
+        # P: dense upper triangle, column-major order as OSQP stores it
+        p_pattern = sp.csc_matrix(np.triu(np.ones((N_VAR, N_VAR))))
+        self._p_rows = p_pattern.indices.copy()
+        self._p_cols = np.repeat(np.arange(N_VAR), np.diff(p_pattern.indptr))
+        mu = cfg.mu
+        cons = np.zeros((N_VAR + 4 * N_FEET, N_VAR))
+        cons[:N_VAR, :] = np.eye(N_VAR)
+        pyramid = np.array([[1.0, 0.0, -mu], [1.0, 0.0, mu], [0.0, 1.0, -mu], [0.0, 1.0, mu]])
+        for i in range(N_FEET):
+            cons[N_VAR + 4 * i:N_VAR + 4 * i + 4, 3 * i:3 * i + 3] = pyramid
+        self._a_cons = sp.csc_matrix(cons)
+        pyr_l = np.tile([-np.inf, 0.0, -np.inf, 0.0], N_FEET)
+        pyr_u = np.tile([0.0, np.inf, 0.0, np.inf], N_FEET)
+        self._l = np.concatenate((np.zeros(N_VAR), pyr_l))
+        self._u = np.concatenate((np.zeros(N_VAR), pyr_u))
+        # placeholder values: every pattern entry nonzero (ones + diagonal shift, positive definite)
+        p0 = sp.csc_matrix((np.where(self._p_rows == self._p_cols, 1.0 + N_VAR, 1.0), self._p_rows,
+                            p_pattern.indptr), shape=(N_VAR, N_VAR))
+        self.solver = osqp.OSQP()
+        self.solver.setup(p0, np.zeros(N_VAR), self._a_cons, self._l.copy(), self._u.copy(),
+                          eps_abs=cfg.eps_abs, eps_rel=cfg.eps_rel, max_iter=cfg.max_iter, rho=cfg.rho,
+                          polish=cfg.polish, warm_starting=True, verbose=False)
+
+    def _bounds(self, loaded: np.ndarray) -> None:
+        cfg = self.cfg
+        for i in range(N_FEET):
+            k = 3 * i
+            if loaded[i]:
+                fxy = cfg.mu * cfg.fz_max
+                self._l[k:k + 3] = (-fxy, -fxy, cfg.fz_min)
+                self._u[k:k + 3] = (fxy, fxy, cfg.fz_max)
+            else:
+                self._l[k:k + 3] = 0.0
+                self._u[k:k + 3] = 0.0
+
+    def solve(self, r: np.ndarray, a: np.ndarray, loaded: np.ndarray, r_action: np.ndarray,
+              r_body: np.ndarray) -> StanceResult:
+        """Forces for feet at r (4, 3, rel. CoM, world axes), action a (6,), loaded mask (4,)."""
+        t0 = time.perf_counter()
+        a = np.asarray(a, dtype=float)
+        loaded = np.asarray(loaded, dtype=bool)
+        amat = wrench_matrix(r)
+        b = self.body.desired_wrench(a, r_action, r_body)
+        if not loaded.any():
+            f = np.zeros((N_FEET, 3))
+            return self._result(f, amat, b, a, r_action, r_body, "no_stance", time.perf_counter() - t0)
+        aw = amat * self.weights_sq[:, None]
+        hess = amat.T @ aw
+        hess[np.diag_indices(N_VAR)] += self.cfg.regularization
+        grad = -(aw.T @ b)
+        self._bounds(loaded)
+        self.solver.update(Px=hess[self._p_rows, self._p_cols], q=grad, l=self._l, u=self._u)
+        res = self.solver.solve(raise_error=False)
+        status = str(res.info.status)
+        x = res.x
+        fallback = status not in _OK or x is None or not np.all(np.isfinite(x))
+        if fallback:
+            from rtl_locomotion.stance_lsq import lsq_forces
+            f = lsq_forces(amat, b, self.weights_sq, self.cfg.regularization, loaded, self.cfg)
+        else:
+            f = project_forces(x, loaded, self.cfg.mu, self.cfg.fz_min, self.cfg.fz_max)
+        out = self._result(f, amat, b, a, r_action, r_body, status, time.perf_counter() - t0)
+        out.fallback = fallback
+        out.iterations = int(res.info.iter)
+        return out
+
+    def _result(self, f: np.ndarray, amat: np.ndarray, b: np.ndarray, a: np.ndarray, r_action: np.ndarray,
+                r_body: np.ndarray, status: str, dt: float) -> StanceResult:
+        w = amat @ f.reshape(-1)
+        return StanceResult(forces=f, status=status, solve_time=dt, a_desired=a.copy(),
+                            a_achieved=self.body.accel_from_wrench(w, r_action, r_body),
+                            wrench_desired=b, wrench_achieved=w)
