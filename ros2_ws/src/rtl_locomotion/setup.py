@@ -16,5 +16,6 @@ setup(
         (f"share/{PACKAGE}", ["package.xml"]),
     ],
     zip_safe=False,
-    entry_points={"console_scripts": ["joint_hold = rtl_locomotion.joint_hold_node:main"]},
+    entry_points={"console_scripts": ["joint_hold = rtl_locomotion.joint_hold_node:main",
+                                          "leg_controller = rtl_locomotion.leg_controller_node:main"]},
 )

@@ -10,16 +10,22 @@ Contact-state correction (the rule), per leg and per control tick, from the meas
 - SWING: scheduled swing, no early touchdown yet. The foot follows the swing trajectory and
   carries no force in the stance QP.
 - EARLY: scheduled swing, and the foot has reported contact at a swing progress
-  >= ``early_touchdown_progress`` (default 0.55): the swing ends there; the leg is a loaded
-  stance leg for the rest of its scheduled swing and on into its scheduled stance. Contacts
-  earlier in the swing (scuffing right after lift-off) are ignored.
-- STANCE: scheduled stance and the foot is, or has been during this stance, in contact (or it
-  touched down early): loaded in the QP until its scheduled lift-off. Losing contact in
-  mid-stance does not unload it (contact flicker must not make the forces jump).
-- LATE: scheduled stance but the foot has not touched down yet (with ``late_touchdown``): it is
-  not loaded in the QP and keeps reaching down below its planned foothold (swing.py) until it
-  reports contact, then becomes STANCE. After ``late_max_fraction`` of the stance without contact
-  it is loaded anyway (STANCE), so a missed contact sensor cannot keep a leg idle forever.
+  >= ``early_touchdown_progress`` (default 0.55): the swing ends there and the leg is a stance
+  leg for the rest of its scheduled swing and on into its scheduled stance. Contacts earlier in
+  the swing (scuffing right after lift-off) are ignored.
+- STANCE: scheduled stance and the foot reports contact now: loaded in the QP.
+- LATE (late touchdown): scheduled stance, but the foot has not touched down yet in this stance:
+  NOT loaded in the QP; it keeps reaching down from its planned foothold at
+  ``late_reach_speed`` (swing.py) until it reports contact, then it is STANCE.
+- LOST: scheduled stance (or EARLY), the foot had contact in this stance but reports none now
+  (a bounce after touchdown, a slip, a hole): it stays loaded (unloading on every contact
+  flicker makes the support chatter and the body sag), but its joints also get the swing PD
+  towards its last contact point, reaching down from there at ``late_reach_speed``, so a
+  force-controlled foot in the air cannot fly off.
+
+``late_time`` counts, for LATE and LOST legs, from the moment the contact was due or lost.
+With ``late_touchdown: false`` scheduled stance legs are loaded whatever the contacts say
+(pure schedule, no PD).
 """
 from __future__ import annotations
 
@@ -29,7 +35,7 @@ import numpy as np
 
 from rtl_locomotion.locomotion_config import GaitConfig
 
-SWING, EARLY, STANCE, LATE = "swing", "early", "stance", "late"
+SWING, EARLY, STANCE, LATE, LOST = "swing", "early", "stance", "late", "lost"
 N_LEGS = 4
 
 
@@ -39,12 +45,12 @@ class GaitState:
 
     phase: np.ndarray            # (4,) cycle phase in [0, 1)
     scheduled_stance: np.ndarray  # (4,) bool
-    mode: tuple[str, ...]        # SWING | EARLY | STANCE | LATE
-    loaded: np.ndarray           # (4,) bool: carries force in the stance QP (STANCE or EARLY)
+    mode: tuple[str, ...]        # SWING | EARLY | STANCE | LATE | LOST
+    loaded: np.ndarray           # (4,) bool: carries force in the stance QP (STANCE, EARLY, LOST)
     swing_progress: np.ndarray   # (4,) in [0, 1] during a scheduled swing, 1 otherwise
     stance_progress: np.ndarray  # (4,) in [0, 1] during a scheduled stance, 0 otherwise
     lift_off: np.ndarray         # (4,) bool: the scheduled swing began since the last tick
-    late_time: np.ndarray        # (4,) s since the scheduled touchdown for LATE legs, else 0
+    late_time: np.ndarray        # (4,) s since the contact was due or lost, LATE legs; else 0
 
 
 class TrotGait:
@@ -73,6 +79,7 @@ class TrotGait:
         self._prev_cycle = np.zeros(N_LEGS, dtype=int)
         self._touched = np.zeros(N_LEGS, dtype=bool)   # early touchdown in the current swing
         self._seen = np.zeros(N_LEGS, dtype=bool)      # contact seen in the current stance
+        self._miss_since = np.full(N_LEGS, np.nan)     # when a due contact went missing (s)
 
     def phases(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """(phase (4,), cycle index (4,)) at time t."""
@@ -97,27 +104,32 @@ class TrotGait:
         begin_stance = sched & (new_period | first)
         self._touched[lift_off] = False
         self._seen[begin_stance] = self._touched[begin_stance]
+        self._seen |= sched & contacts
         swing_prog = np.where(sched, 1.0, (phase - cfg.duty) / (1.0 - cfg.duty))
         stance_prog = np.where(sched, phase / cfg.duty, 0.0)
         late_time = np.zeros(N_LEGS)
         modes: list[str] = []
         for i in range(N_LEGS):
-            if not sched[i]:
-                if not self._touched[i] and contacts[i] and swing_prog[i] >= cfg.early_touchdown_progress:
+            if not sched[i] and not self._touched[i]:
+                if contacts[i] and swing_prog[i] >= cfg.early_touchdown_progress:
                     self._touched[i] = True
-                modes.append(EARLY if self._touched[i] else SWING)
+                else:
+                    modes.append(SWING)
+                    self._miss_since[i] = np.nan
+                    continue
+            if contacts[i] or not cfg.late_touchdown:
+                modes.append(STANCE if sched[i] else EARLY)
+                self._miss_since[i] = np.nan
                 continue
-            if contacts[i]:
-                self._seen[i] = True
-            if self._seen[i] or not cfg.late_touchdown or stance_prog[i] >= cfg.late_max_fraction:
-                self._seen[i] = True
-                modes.append(STANCE)
-            else:
-                modes.append(LATE)
-                late_time[i] = stance_prog[i] * self.stance_duration
+            had_contact = bool(self._seen[i] or self._touched[i])
+            if np.isnan(self._miss_since[i]):
+                # due at the scheduled touchdown if it never touched, else now (contact lost)
+                self._miss_since[i] = t if had_contact else t - stance_prog[i] * self.stance_duration
+            modes.append(LOST if had_contact else LATE)
+            late_time[i] = t - self._miss_since[i]
         self._prev_sched = sched.copy()
         self._prev_cycle = cycle.copy()
-        loaded = np.array([m in (STANCE, EARLY) for m in modes])
+        loaded = np.array([m in (STANCE, EARLY, LOST) for m in modes])
         return GaitState(phase=phase, scheduled_stance=sched, mode=tuple(modes), loaded=loaded,
                          swing_progress=swing_prog, stance_progress=stance_prog, lift_off=lift_off,
                          late_time=late_time)

@@ -68,9 +68,7 @@ class GaitConfig:
     phase_offsets: list[float] = spec([0.0, 0.5, 0.5, 0.0], ge=0.0, lt=1.0, **_V4, doc="FR, FL, RR, RL")
     early_touchdown_progress: float = spec(0.55, ge=0.0, le=1.0,
                                            doc="swing fraction after which a measured contact ends the swing")
-    late_touchdown: bool = spec(True, doc="a scheduled stance foot without contact is unloaded and keeps reaching down")
-    late_max_fraction: float = spec(0.5, ge=0.0, le=1.0,
-                                    doc="give up waiting after this stance fraction: load the foot anyway")
+    late_touchdown: bool = spec(True, doc="a stance foot without contact is unloaded and keeps reaching down")
 
 
 @dataclass
@@ -78,11 +76,13 @@ class SwingConfig:
     """Raibert footholds, swing trajectory and swing-leg joint PD."""
 
     apex_height: float = spec(0.08, ge=0.0, le=0.25, doc="foot lift above the straight start-end line, m")
+    xy_fraction: float = spec(0.8, gt=0.1, le=1.0, doc="swing progress at which xy reaches the foothold")
     raibert_gain: float = spec(1.0, ge=0.0, le=3.0, doc="scales v T_stance / 2")
     velocity_feedback: float = spec(0.03, ge=0.0, le=0.5, doc="k in + k (v - v_d), s")
     clip_x: float = spec(0.15, gt=0.0, le=0.5, doc="|foothold - hip| limit along x (heading frame), m")
     clip_y: float = spec(0.08, gt=0.0, le=0.5, doc="|foothold - hip| limit along y (heading frame), m")
     foot_offset_y: float = spec(0.0, ge=-0.1, le=0.1, doc="outward shift of the nominal foothold, m")
+    ground_from_feet: bool = spec(True, doc="foothold z from a plane through the feet's contact points (else base z - h)")
     touchdown_depth: float = spec(0.01, ge=0.0, le=0.1, doc="target below the estimated ground at touchdown, m")
     late_reach_speed: float = spec(0.3, ge=0.0, le=2.0, doc="late touchdown: reach down at this speed, m/s")
     late_reach_max: float = spec(0.06, ge=0.0, le=0.2, doc="late touchdown: at most this far below plan, m")
@@ -110,6 +110,11 @@ class StanceConfig:
     regularization: float = spec(1e-4, ge=0.0, le=10.0, doc="reg in + reg ||f||^2, 1/N^2 scale")
     kd: float = spec(0.0, ge=0.0, le=10.0, doc="joint damping on stance legs, N m s/rad")
     gravity_compensation: bool = spec(True, doc="add leg gravity torques to stance legs")
+    joint_damping_compensation: float = spec(0.0, ge=0.0, le=1.0,
+                                             doc="stance legs: add this share of the joint damping torque (d dq)")
+    joint_friction_compensation: float = spec(0.0, ge=0.0, le=1.0,
+                                              doc="stance legs: add this share of the joint friction loss")
+    friction_velocity: float = spec(0.2, gt=0.0, le=10.0, doc="friction compensation = loss tanh(dq / this), rad/s")
     # OSQP settings
     eps_abs: float = spec(1e-4, gt=0.0, le=1.0)
     eps_rel: float = spec(1e-4, gt=0.0, le=1.0)

@@ -8,18 +8,23 @@ With q = (q0, q1, q2):
     x_p = -l2 sin q1 - l3 sin(q1 + q2),   z_p = -l2 cos q1 - l3 cos(q1 + q2)
     p   = hip_i + Rx(q0) (x_p, sy l1, z_p)
 
-Trajectories are planned relative to the base in the *heading* frame (world axes rotated by yaw,
-origin at the base): start = the measured foot position at lift-off; end = the Raibert foothold
+Trajectories are planned in the world frame from the estimated base pose (so the foot leaves
+and reaches the ground with zero velocity over ground): start = the measured foot position at
+lift-off; end = the Raibert foothold, re-planned every tick,
 
-    xy = nominal_i + clip(gain v_hip T_stance / 2 + k (v - v_d), +-clip_x, +-clip_y)
-    z  = -h + foot_radius - touchdown_depth
+    xy = hip_i(t_touchdown) + clip(gain v_hip T_stance / 2 + k (v - v_d), +-clip_x, +-clip_y)
+    z  = ground(xy) - touchdown_depth
 
-where nominal_i is the point under the thigh joint, v_hip = v + w_z x nominal_i is the hip's
-horizontal velocity (heading frame) and h the estimated base height. The end point is re-planned
-every tick with the current velocity. xy follows a quintic smoothstep from start to end; z adds
-an ``apex_height`` bump 64 s^3 (1 - s)^3 to the straight start-end line (zero velocity at both
-ends). A LATE leg (gait.py) holds the end xy and keeps reaching down at ``late_reach_speed`` up to
-``late_reach_max`` below the planned end.
+where hip_i is the point under the thigh joint (predicted to touchdown with the current velocity
+and yaw rate), v_hip = v + w_z x hip_i its horizontal velocity, the offset is clipped in the
+heading frame, and ground(xy) the foot-centre height of a plane through the feet's latest
+contact points (GroundPlane; before three feet have touched: base z - h + foot radius, h the
+estimated base height). xy follows a quintic smoothstep from start to
+end; z adds an ``apex_height`` bump 64 s^3 (1 - s)^3 to the straight start-end line (zero
+velocity at both ends), while xy already arrives at progress ``xy_fraction`` so the foot comes
+down vertically over ground. A LATE leg (gait.py) holds the end xy and keeps reaching down at
+``late_reach_speed`` up to ``late_reach_max`` below the planned end. The world targets are turned
+into base-relative ones (p - p_base, v - v_base - w x r) and then into joint targets by IK.
 """
 from __future__ import annotations
 
@@ -140,16 +145,21 @@ def apex_bump(s: float) -> tuple[float, float]:
     return 64.0 * s ** 3 * u ** 3, 192.0 * s * s * u * u * (u - s)
 
 
-def swing_point(p0: np.ndarray, p1: np.ndarray, s: float, duration: float,
-                apex: float) -> tuple[np.ndarray, np.ndarray]:
-    """Swing position and velocity at progress s in [0, 1] from p0 to p1 over ``duration`` s."""
-    blend, dblend = smoothstep5(s)
+def swing_point(p0: np.ndarray, p1: np.ndarray, s: float, duration: float, apex: float,
+                xy_fraction: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """Swing position and velocity at progress s in [0, 1] from p0 to p1 over ``duration`` s.
+
+    xy completes its smoothstep at progress ``xy_fraction`` (then holds), so the foot comes down
+    vertically over ground; z is the straight start-end line plus the apex bump over the whole swing.
+    """
+    blend, dblend = smoothstep5(s / xy_fraction)
     bump, dbump = apex_bump(s)
+    line, dline = smoothstep5(s)
     delta = p1 - p0
     pos = p0 + delta * blend
-    vel = delta * (dblend / duration)
-    pos[2] += apex * bump
-    vel[2] += apex * dbump / duration
+    vel = delta * (dblend / (duration * xy_fraction))
+    pos[2] = p0[2] + delta[2] * line + apex * bump
+    vel[2] = (delta[2] * dline + apex * dbump) / duration
     return pos, vel
 
 
@@ -161,8 +171,48 @@ def raibert_offset(v_hip_xy: np.ndarray, v_err_xy: np.ndarray, stance_duration: 
 
 
 # ----------------------------------------------------------------------------- planner
+class GroundPlane:
+    """Local ground estimate for footholds: the foot-centre height at a point (world z, m).
+
+    With ``use_feet`` it fits a plane z = c0 + c1 x + c2 y through the latest contact positions
+    of the four feet (a foot's point is updated every tick it is loaded and in contact); before
+    three feet have touched, or without ``use_feet``, it is the ground under the base
+    (base z - h) plus the foot radius.
+    """
+
+    def __init__(self, foot_radius: float, use_feet: bool) -> None:
+        self.foot_radius = foot_radius
+        self.use_feet = use_feet
+        self.points = np.zeros((4, 3))
+        self.known = np.zeros(4, dtype=bool)
+        self.coef = np.zeros(3)
+        self._base_z = 0.0
+
+    def update(self, feet_world: np.ndarray, touching: np.ndarray, base_ground_z: float) -> None:
+        """Store contact points of feet that are loaded and in contact; refit the plane."""
+        touching = np.asarray(touching, dtype=bool)
+        self.points[touching] = feet_world[touching]
+        self.known |= touching
+        self._base_z = base_ground_z + self.foot_radius
+        if self.use_feet and self.known.sum() >= 3:
+            pts = self.points[self.known]
+            mat = np.column_stack((np.ones(len(pts)), pts[:, 0], pts[:, 1]))
+            self.coef = np.linalg.lstsq(mat, pts[:, 2], rcond=None)[0]
+
+    def foot_z(self, x: float, y: float) -> float:
+        """Estimated foot-centre z (world, m) of a foot standing at (x, y)."""
+        if self.use_feet and self.known.sum() >= 3:
+            return float(self.coef[0] + self.coef[1] * x + self.coef[2] * y)
+        return self._base_z
+
+
+def _rot_z(yaw: float) -> np.ndarray:
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
 class SwingPlanner:
-    """Per-leg swing trajectories and joint PD targets."""
+    """Per-leg swing trajectories (world frame, from the estimated base pose) and joint PD targets."""
 
     def __init__(self, cfg: SwingConfig, geom: LegGeometry, speed_limits: np.ndarray) -> None:
         self.cfg = cfg
@@ -170,40 +220,67 @@ class SwingPlanner:
         self.speed_limits = np.asarray(speed_limits, dtype=float)
         outward = geom.side * (geom.l1 + cfg.foot_offset_y)
         self.nominal_body = geom.hips + np.stack([np.zeros(4), outward, np.zeros(4)], axis=1)
-        self.start = np.zeros((4, 3))   # lift-off foot positions, heading frame rel. base
-        self.end = np.zeros((4, 3))     # latest planned touchdown, heading frame rel. base
+        self.start = np.zeros((4, 3))   # lift-off foot positions, world, m
+        self.end = np.zeros((4, 3))     # latest planned touchdown points, world, m
 
-    def lift_off(self, leg: int, foot_heading: np.ndarray) -> None:
-        """Start a swing of leg index ``leg`` from its measured foot position (heading frame)."""
-        self.start[leg] = foot_heading
+    def lift_off(self, leg: int, foot_world: np.ndarray) -> None:
+        """Start a swing of leg index ``leg`` from its measured foot position (world, m)."""
+        self.start[leg] = foot_world
 
-    def foothold(self, leg: int, r_hp: np.ndarray, v_h: np.ndarray, w_h: np.ndarray, v_des_h: np.ndarray,
-                 height: float, stance_duration: float) -> np.ndarray:
-        """Planned touchdown point (heading frame rel. base, m) of leg index ``leg``.
+    def foothold(self, leg: int, base_pos: np.ndarray, r_body: np.ndarray, yaw: float, v_world: np.ndarray,
+                 wz: float, vx_ref: float, ground: "GroundPlane", time_left: float,
+                 stance_duration: float) -> np.ndarray:
+        """Planned touchdown point (world, m) of leg index ``leg``, stored as its swing end.
 
-        ``r_hp`` is heading <- body rotation (roll, pitch only); v_h, w_h, v_des_h in the heading frame.
+        The hip's horizontal position is predicted ``time_left`` s ahead at the current velocity
+        and yaw rate; the Raibert offset (heading frame, clipped) is added; z is the estimated
+        foot-centre height at touchdown (``ground``) minus ``touchdown_depth``.
         """
-        nominal = r_hp @ self.nominal_body[leg]
-        v_hip = v_h[:2] + w_h[2] * np.array([-nominal[1], nominal[0]])
-        off = raibert_offset(v_hip, v_h[:2] - v_des_h[:2], stance_duration, self.cfg)
-        z = -height + self.geom.foot_radius - self.cfg.touchdown_depth
-        return np.array([nominal[0] + off[0], nominal[1] + off[1], z])
-
-    def target(self, leg: int, progress: float, swing_duration: float, end: np.ndarray,
-               late_time: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
-        """Foot target position and velocity (heading frame rel. base) at swing progress."""
+        cfg = self.cfg
+        r_head = _rot_z(yaw)
+        nominal = r_body @ self.nominal_body[leg]
+        nominal[2] = 0.0
+        hip_now = nominal
+        hip_then = _rot_z(wz * time_left) @ hip_now
+        v_hip = v_world + wz * np.array([-hip_now[1], hip_now[0], 0.0])
+        v_hip_h = r_head.T @ v_hip
+        v_err_h = r_head.T @ v_world - np.array([vx_ref, 0.0, 0.0])
+        off_h = raibert_offset(v_hip_h[:2], v_err_h[:2], stance_duration, cfg)
+        off = r_head @ np.array([off_h[0], off_h[1], 0.0])
+        end = base_pos + v_world * time_left + hip_then + off
+        end[2] = ground.foot_z(end[0], end[1]) - cfg.touchdown_depth
         self.end[leg] = end
-        if late_time > 0.0:
+        return end
+
+    def target(self, leg: int, progress: float, swing_duration: float, late: bool = False,
+               late_time: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+        """Foot target position and velocity (world) at swing progress, towards the stored end.
+
+        A LATE leg (contact due or lost ``late_time`` s ago) holds the end xy (the planned foothold,
+        or the last contact point) and reaches down at ``late_reach_speed``, at most
+        ``late_reach_max`` below it.
+        """
+        end = self.end[leg]
+        if late:
             drop = min(self.cfg.late_reach_speed * late_time, self.cfg.late_reach_max)
             speed = self.cfg.late_reach_speed if drop < self.cfg.late_reach_max else 0.0
             return end - np.array([0.0, 0.0, drop]), np.array([0.0, 0.0, -speed])
-        return swing_point(self.start[leg], end, progress, swing_duration, self.cfg.apex_height)
+        return swing_point(self.start[leg], end, progress, swing_duration, self.cfg.apex_height,
+                           self.cfg.xy_fraction)
 
-    def joint_targets(self, leg: int, p_h: np.ndarray, v_h: np.ndarray,
-                      r_hp: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Joint targets (q (3,), dq (3,)) for leg index ``leg``, clipped to ranges and speed limits."""
-        p_body = r_hp.T @ p_h
-        v_body = r_hp.T @ v_h
+    def joint_targets(self, leg: int, p_world: np.ndarray, v_world: np.ndarray, base_pos: np.ndarray,
+                      base_vel: np.ndarray, w_world: np.ndarray,
+                      r_body: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Joint targets (q (3,), dq (3,)) putting the foot at p_world moving at v_world.
+
+        Relative to the base: p_rel = p - base_pos, v_rel = v - base_vel - w x p_rel, rotated into
+        the trunk frame; q from IK, dq from the (damped) leg Jacobian; clipped to the joint ranges
+        and speed limits.
+        """
+        p_rel = p_world - base_pos
+        v_rel = v_world - base_vel - np.cross(w_world, p_rel)
+        p_body = r_body.T @ p_rel
+        v_body = r_body.T @ v_rel
         q, _ = leg_ik(self.geom, leg, p_body, self.cfg.min_leg_length, self.cfg.max_leg_length_ratio)
         jac = leg_jacobian(self.geom, leg, q)
         lam = self.cfg.jacobian_damping

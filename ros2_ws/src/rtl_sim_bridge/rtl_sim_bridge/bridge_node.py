@@ -35,6 +35,7 @@ from std_srvs.srv import SetBool  # noqa: E402
 
 from rtl_common.config import ConfigError  # noqa: E402
 from rtl_common.ros import run_node  # noqa: E402
+from rtl_common.ros_convert import seconds_of, stamp_of  # noqa: E402
 from rtl_interfaces.msg import FootContacts, JointCommands, SimStatus  # noqa: E402
 from rtl_interfaces.srv import ResetSim, StepSim  # noqa: E402
 from rtl_sim_bridge.go2_model import JOINT_NAMES, LEG_NAMES  # noqa: E402
@@ -44,16 +45,6 @@ from rtl_sim_bridge.simulator import Simulator  # noqa: E402
 SENSOR_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 POINT_FIELDS = [PointField(name=n, offset=4 * i, datatype=PointField.FLOAT32, count=1)
                 for i, n in enumerate("xyz")]
-
-
-def stamp_of(t: float) -> Time:
-    """ROS time of ``t`` seconds, rounded to the nanosecond."""
-    sec, nanosec = divmod(int(round(t * 1e9)), 1_000_000_000)
-    return Time(sec=sec, nanosec=nanosec)
-
-
-def seconds_of(stamp: Time) -> float:
-    return stamp.sec + stamp.nanosec * 1e-9
 
 
 class SimBridgeNode(Node):

@@ -1,0 +1,180 @@
+"""Leg controller node: the applied action (desired CoM acceleration) -> `/joint_commands`.
+
+Each control tick it gathers, by stamp, `/joint_states`, `/foot_contacts` and the robot state
+(``state_topic``: `/state/odom` from the estimator by default; `/sim/ground_truth/odom` only as
+a privileged stand-in before the estimator runs), plus the action on `/locomotion/action`
+(``action_source: topic``) or the model acceleration (``action_source: model``), and the velocity
+reference on `/nav/reference` (``default_vx``/``default_wz`` until one arrives). It publishes
+`/joint_commands` stamped with the tick, `/locomotion/achieved_action` (what the stance QP could
+realise), `/locomotion/model_action`, and `/locomotion/leg_controller/diagnostics`.
+
+A non-finite, wrongly shaped, out-of-set, missing or stale action is never executed: the model
+acceleration is used instead and the reason is reported in the diagnostics and logged.
+"""
+from __future__ import annotations
+
+import time
+from typing import Any
+
+from rtl_common.dds import confine
+
+confine()
+
+import numpy as np  # noqa: E402
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue  # noqa: E402
+from geometry_msgs.msg import AccelStamped, TwistStamped  # noqa: E402
+from nav_msgs.msg import Odometry  # noqa: E402
+from rclpy.node import Node  # noqa: E402
+from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+
+from rtl_common.config import ConfigError  # noqa: E402
+from rtl_common.ros import run_node  # noqa: E402
+from rtl_common.ros_convert import accel_stamped, accel_to_array, odom_arrays, seconds_of, stamp_of  # noqa: E402
+from rtl_common.sync import TickGate  # noqa: E402
+from rtl_interfaces.msg import FootContacts, JointCommands  # noqa: E402
+from rtl_locomotion.leg_controller import LegController  # noqa: E402
+from rtl_locomotion.locomotion_config import load_locomotion_config  # noqa: E402
+from rtl_locomotion.state import RobotState, quat_to_rpy  # noqa: E402
+from rtl_sim_bridge.go2_model import JOINT_NAMES, load_robot_config  # noqa: E402
+
+QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+
+
+def state_from_odom(msg: Odometry) -> RobotState:
+    """RobotState from an Odometry (twist in the base frame); the height is the pose's z."""
+    pos, quat, v_world, w_body = odom_arrays(msg)
+    return RobotState(stamp=seconds_of(msg.header.stamp), position=pos, height=float(pos[2]), quat_wxyz=quat,
+                      rpy=quat_to_rpy(quat), v_world=v_world, w_body=w_body)
+
+
+class LegControllerNode(Node):
+    def __init__(self) -> None:
+        super().__init__("leg_controller")
+        path = self.declare_parameter("config", "").value
+        self.cfg = load_locomotion_config(path or None)
+        self.state_topic = self.declare_parameter("state_topic", "/state/odom").value
+        self.action_source = self.declare_parameter("action_source", "model").value
+        if self.action_source not in ("model", "topic"):
+            raise ConfigError("parameter 'action_source'", "<value>", "must be 'model' or 'topic'")
+        self.vx_ref = float(self.declare_parameter("default_vx", 0.4).value)
+        self.wz_ref = float(self.declare_parameter("default_wz", 0.0).value)
+        self.action_wait_s = float(self.declare_parameter("action_wait_s", 0.1).value)
+        self.controller = LegController(self.cfg, load_robot_config())
+        required = ["joints", "contacts", "state"] + (["action"] if self.action_source == "topic" else [])
+        self.gate = TickGate(required, optional=["reference"])
+        self._pending_since: float | None = None
+        self._last_warn = -1e9
+        self.ticks = 0
+        self.fallbacks = 0
+
+        self.pub_cmd = self.create_publisher(JointCommands, "/joint_commands", QOS)
+        self.pub_achieved = self.create_publisher(AccelStamped, "/locomotion/achieved_action", QOS)
+        self.pub_model = self.create_publisher(AccelStamped, "/locomotion/model_action", QOS)
+        self.pub_diag = self.create_publisher(DiagnosticArray, "/locomotion/leg_controller/diagnostics", QOS)
+        self.create_subscription(JointState, "/joint_states", self._on("joints"), QOS)
+        self.create_subscription(FootContacts, "/foot_contacts", self._on("contacts"), QOS)
+        self.create_subscription(Odometry, self.state_topic, self._on("state"), QOS)
+        self.create_subscription(TwistStamped, "/nav/reference", self._on("reference"), QOS)
+        if self.action_source == "topic":
+            self.create_subscription(AccelStamped, "/locomotion/action", self._on("action"), QOS)
+            self.create_timer(0.01, self._on_wait_timer)
+        privileged = " (PRIVILEGED ground truth: tests only)" if "ground_truth" in self.state_topic else ""
+        self.get_logger().info(f"state from {self.state_topic}{privileged}, action from {self.action_source}, "
+                               f"{self.cfg.stance.solver} stance forces")
+
+    def _on(self, name: str):
+        def callback(msg: Any) -> None:
+            self.gate.put(name, seconds_of(msg.header.stamp), msg)
+            self._try_tick()
+        return callback
+
+    def _try_tick(self, force: bool = False) -> None:
+        t = self.gate.ready()
+        if t is None and force:
+            t = self._ready_without_action()
+        if t is not None:
+            self._pending_since = None
+            self.tick(t, self.gate.take(t) if not force else self._take_without_action(t))
+        elif self.action_source == "topic" and self._ready_without_action() is not None:
+            self._pending_since = self._pending_since or time.monotonic()
+
+    def _ready_without_action(self) -> float | None:
+        stamps = [self.gate.latest(n) for n in ("joints", "contacts", "state")]
+        if any(s is None for s in stamps):
+            return None
+        t = stamps[0][0]
+        if all(abs(s[0] - t) < 1e-4 for s in stamps) and t > self.gate.last_tick + 1e-4:
+            return t
+        return None
+
+    def _take_without_action(self, t: float) -> dict[str, Any]:
+        self.gate.last_tick = t
+        inputs = {n: self.gate.latest(n)[1] for n in ("joints", "contacts", "state")}
+        ref = self.gate.latest("reference")
+        inputs["reference"] = ref[1] if ref else None
+        inputs["action"] = None
+        return inputs
+
+    def _on_wait_timer(self) -> None:
+        if self._pending_since is not None and time.monotonic() - self._pending_since > self.action_wait_s:
+            self._try_tick(force=True)
+
+    def tick(self, t: float, inputs: dict[str, Any]) -> None:
+        joints: JointState = inputs["joints"]
+        contacts: FootContacts = inputs["contacts"]
+        state = state_from_odom(inputs["state"])
+        ref = inputs.get("reference")
+        vx, wz = (ref.twist.linear.x, ref.twist.angular.z) if ref is not None else (self.vx_ref, self.wz_ref)
+        index = {name: i for i, name in enumerate(joints.name)}
+        order = [index[n] for n in JOINT_NAMES]
+        q = np.asarray(joints.position)[order]
+        dq = np.asarray(joints.velocity)[order]
+        model = self.controller.model_action(state, vx, wz)
+        if self.action_source == "topic":
+            msg = inputs.get("action")
+            action: Any = accel_to_array(msg.accel) if msg is not None else None
+        else:
+            action = model
+        targets, diag = self.controller.step(t, state, q, dq, np.asarray(contacts.in_contact, bool), action, vx, wz)
+        reason = diag["action_rejected"] or ("missing" if action is None else "")
+        if diag["action_used"] == "model" and self.action_source == "topic":
+            self.fallbacks += 1
+            now = time.monotonic()
+            if now - self._last_warn > 1.0:
+                self._last_warn = now
+                self.get_logger().warning(f"action {reason or 'invalid'} at t={t:.2f}: model acceleration used "
+                                          f"({self.fallbacks} ticks so far)")
+        cmd = JointCommands(name=list(targets.names), q=targets.q.tolist(), dq=targets.dq.tolist(),
+                            kp=targets.kp.tolist(), kd=targets.kd.tolist(), tau_ff=targets.tau_ff.tolist())
+        cmd.header.stamp = stamp_of(t)
+        self.pub_cmd.publish(cmd)
+        self.pub_achieved.publish(accel_stamped(diag["a_achieved"], t))
+        self.pub_model.publish(accel_stamped(model, t))
+        self.ticks += 1
+        status = DiagnosticStatus(name="leg_controller", hardware_id="go2",
+                                  level=DiagnosticStatus.OK if diag["qp_status"] == "solved" else DiagnosticStatus.WARN,
+                                  message=f"qp {diag['qp_status']}, action {diag['action_used']}")
+        status.values = [KeyValue(key="qp_status", value=str(diag["qp_status"])),
+                         KeyValue(key="qp_solve_time_ms", value=f"{1e3 * diag['solve_time_s']:.3f}"),
+                         KeyValue(key="action_used", value=diag["action_used"]),
+                         KeyValue(key="action_rejected", value=reason),
+                         KeyValue(key="a_desired", value=" ".join(f"{v:.3f}" for v in diag["a_desired"])),
+                         KeyValue(key="a_achieved", value=" ".join(f"{v:.3f}" for v in diag["a_achieved"])),
+                         KeyValue(key="stance", value="".join("1" if s else "0" for s in diag["stance_mask"])),
+                         KeyValue(key="fallback_ticks", value=str(self.fallbacks))]
+        arr = DiagnosticArray(status=[status])
+        arr.header.stamp = cmd.header.stamp
+        self.pub_diag.publish(arr)
+
+
+def main(args: list[str] | None = None) -> int:
+    try:
+        return run_node(LegControllerNode, args)
+    except ConfigError as err:
+        print(f"leg_controller: bad configuration: {err}")
+        return 2
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,97 @@
+"""The navigation core in one object (ROS-free): map, waypoints, cost map, planner.
+
+The navigation node and the in-process loop both drive this: :meth:`Navigator.add_cloud` per
+world-frame cloud (from ``rtl_sensing.cloud``), :meth:`Navigator.step` at the re-planning rate
+with the estimated pose. Every outcome carries a ``status`` and a one-line ``reason`` to log.
+
+Decisions per step, in order:
+
+1. waypoints: advance if within reach; all reached -> ``done``: vx = 0, wz ramps to 0;
+2. cost map to the current waypoint (rebuilt only when the map or the goal changed); goal in an
+   obstacle -> snapped (``goal_snapped``, logged) or ``unreachable``;
+3. robot not connected to the goal -> ``unreachable``: stop and report (or skip the waypoint
+   after ``waypoints.skip_unreachable_after_s``, if set);
+4. plan: ``ok`` / ``escaping`` (robot inside an inflated obstacle) / ``blocked`` (stop).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from rtl_navigation.bev_map import BevMap, MapUpdate, OccupancyGridData
+from rtl_navigation.costmap import CostMapBuilder, CostMapResult
+from rtl_navigation.nav_config import NavigationConfig, load_navigation_config
+from rtl_navigation.planner import PlanResult, SplinePlanner
+from rtl_navigation.waypoints import Progress, WaypointManager
+
+
+@dataclass
+class NavStep:
+    plan: PlanResult
+    progress: Progress
+    costmap: CostMapResult | None
+    status: str
+    reason: str
+
+
+class Navigator:
+    def __init__(self, cfg: NavigationConfig | None = None) -> None:
+        self.cfg = cfg if cfg is not None else load_navigation_config()
+        self.map = BevMap(self.cfg.map)
+        self.builder = CostMapBuilder(self.cfg.costmap)
+        self.planner = SplinePlanner(self.cfg.planner)
+        self.waypoints = WaypointManager(self.cfg.waypoints)
+        self._cache_key: tuple | None = None
+        self._costmap: CostMapResult | None = None
+        self.costmap_builds = 0
+
+    def add_cloud(self, points_world: np.ndarray, stamp: float, now: float,
+                  robot_xy: tuple[float, float] | None = None) -> MapUpdate:
+        """Fuse a world-frame cloud (rolling window follows ``robot_xy`` when enabled)."""
+        if robot_xy is not None:
+            self.map.follow(*robot_xy)
+        return self.map.update(points_world, stamp, now)
+
+    def costmap_for(self, grid_fn: Callable[[], OccupancyGridData], goal: tuple[float, float],
+                    key: tuple) -> CostMapResult:
+        """The cost map for ``key``; rebuilt (from ``grid_fn()``) only when the key changes."""
+        if self._cache_key != key or self._costmap is None:
+            self._costmap = self.builder.build(grid_fn(), goal)
+            self._cache_key = key
+            self.costmap_builds += 1
+        return self._costmap
+
+    def step(self, stamp: float, pose: tuple[float, float, float],
+             grid: OccupancyGridData | None = None) -> NavStep:
+        """One re-planning cycle from ``pose`` = (x, y, yaw) (odom; m, rad) at ``stamp`` (s).
+
+        ``grid`` overrides the navigator's own map (synthetic maps, tests); the cost map is
+        cached on the grid object's identity, so pass a new object when it changes."""
+        x, y, _ = pose
+        progress = self.waypoints.update(x, y, stamp)
+        if progress.done:
+            plan = self.planner.stop(stamp, "done", str(progress), pose)
+            return NavStep(plan, progress, self._costmap, "done", plan.reason)
+        goal = progress.goal
+        assert goal is not None
+        if grid is None:
+            cm = self.costmap_for(self.map.occupancy, goal, ("own", self.map.updates, self.map.origin, goal))
+        else:
+            ext = grid
+            cm = self.costmap_for(lambda: ext, goal, ("ext", id(ext), ext.origin, goal))
+        reachable, dist = cm.reachable_from(x, y, self.cfg.costmap.robot_snap_radius) \
+            if cm.goal_reachable_somewhere else (False, float("inf"))
+        if not reachable:
+            skipped = self.waypoints.set_reachable(False, stamp)
+            why = cm.reason if not cm.goal_reachable_somewhere else \
+                f"no path from ({x:.2f}, {y:.2f}) to goal ({goal[0]:.2f}, {goal[1]:.2f})"
+            why += "; waypoint skipped" if skipped else "; stopping"
+            plan = self.planner.stop(stamp, "unreachable", why, pose)
+            return NavStep(plan, self.waypoints.progress(), cm, "unreachable", why)
+        self.waypoints.set_reachable(True, stamp)
+        plan = self.planner.plan(cm, pose, stamp)
+        reason = plan.reason if cm.status == "ok" else f"{cm.reason}; {plan.reason}"
+        status = plan.status if cm.status == "ok" or plan.status != "ok" else cm.status
+        return NavStep(plan, progress, cm, status, reason)

@@ -1,0 +1,387 @@
+"""Base state estimator (ROS-free): a linear Kalman filter over IMU and leg kinematics.
+
+REFERENCE.md §7. Filter state ``x = [vx, vy, vz, h]``: base linear velocity in the world
+(``odom``) frame (m/s) and base height above the ground under the feet (m).
+
+- **Predict** (every IMU sample): input ``a_world = R acc - g e_z`` (``acc`` = specific force in
+  ``imu_link``, m/s^2; ``R`` = body -> world from the IMU quaternion), ``v += a_world dt``,
+  ``h += vz dt + a_z dt^2 / 2``; ``P = F P F' + Q`` (``Q`` is added once per sample, as in the
+  reference, whose values it keeps).
+- **Correct** (every joint-state sample with at least ``min_stance_legs`` feet in contact): the
+  measurement ``z = [v_leg (3), h_leg]`` is the mean over stance legs of
+
+  * leg odometry. A stance foot does not move in the world: with ``p`` the foot in the trunk
+    frame (forward kinematics), ``0 = d/dt (p_base + R p) = v_base + R (w x p + J(q) dq)``, so
+    ``v_base = -R (w x p + J dq)`` (``w`` = gyro, body frame; ``J`` = analytic leg Jacobian);
+  * foot height: ``h = -(R p)_z + foot_radius`` (the foot sphere centre is one radius above the
+    contact point; the ground under the base is taken to be at the feet's level).
+
+  ``H = I``; ``R_meas = r_scale diag(r_diag)``. Legs whose velocity is farther than
+  ``leg_outlier_mps`` from the stance legs' median are dropped (slipping / just-landed feet).
+- Orientation is the IMU quaternion; angular velocity is the gyro. Position: ``x, y``
+  integrated from the filtered velocity (drifts; there is no absolute fix), ``z = h``.
+
+Bad input: a non-finite or zero-norm IMU sample, or one that does not advance time, is skipped
+and counted; a non-finite joint sample is skipped and counted; no stance feet -> predict only
+(counted). Each sets :attr:`StateEstimator.last_reason` to a one-line explanation.
+
+State vector (REFERENCE §1, used by the locomotion layer):
+``s = [h, roll, pitch, yaw, vx, vy, vz, wx, wy, wz]`` with linear and angular velocities in the
+heading frame (the world frame rotated by yaw only). Tracking error ``e = s - s_d`` with
+``e_yaw = 0`` and ``s_d = [h_d, 0, 0, 0, vx_ref, 0, 0, 0, 0, wz_ref]``.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from rtl_common.config import load_yaml, spec
+
+CONFIG = Path(__file__).with_name("config") / "estimator.yaml"
+LEG_NAMES: tuple[str, ...] = ("FR", "FL", "RR", "RL")  # same order as rtl_sim_bridge.go2_model
+STATE_DIM = 10
+I_H, I_ROLL, I_PITCH, I_YAW, I_VX, I_VY, I_VZ, I_WX, I_WY, I_WZ = range(STATE_DIM)
+
+
+# ----------------------------------------------------------------------------- configuration
+@dataclass
+class EstimatorConfig:
+    """Kalman filter parameters (``config/estimator.yaml``). Units: m, s, rad."""
+
+    process_noise: list[float] = spec([1.42e-5, 1.58e-5, 8.75e-5, 2e-5], gt=0.0, le=10.0, length=4,
+                                      doc="Q diagonal per IMU sample: vx, vy, vz (m/s)^2, h m^2")
+    measurement_noise_scale: float = spec(0.03, gt=0.0, le=100.0, doc="R = scale * diag(measurement_noise)")
+    measurement_noise: list[float] = spec([0.337, 0.149, 0.684, 0.68], gt=0.0, le=100.0, length=4,
+                                          doc="R diagonal (before scaling): vx, vy, vz, h")
+    gravity: float = spec(9.81, gt=0.0, le=20.0, doc="m/s^2")
+    initial_velocity_std: float = spec(0.1, gt=0.0, le=10.0, doc="m/s, P0")
+    initial_height_std: float = spec(0.05, gt=0.0, le=10.0, doc="m, P0")
+    initial_height: float = spec(0.30, ge=0.0, le=2.0, doc="m, used until the first leg measurement")
+    init_from_first_measurement: bool = spec(True, doc="the first leg measurement sets v and h directly")
+    max_dt: float = spec(0.05, gt=0.0, le=1.0, doc="s; a longer IMU gap is integrated as this (and counted)")
+    min_stance_legs: int = spec(1, ge=1, le=4, doc="feet in contact needed for a correction")
+    leg_outlier_mps: float = spec(0.5, gt=0.0, le=10.0,
+                                  doc="drop a stance leg whose velocity is this far from the median, m/s")
+    desired_height: float = spec(0.30, gt=0.0, le=1.0, doc="h in s_d, m")
+
+
+def load_estimator_config(path: str | Path | None = None, overrides: dict | None = None) -> EstimatorConfig:
+    """Load ``config/estimator.yaml`` (or ``path``) with optional overrides."""
+    return load_yaml(EstimatorConfig, path or CONFIG, overrides)
+
+
+# ----------------------------------------------------------------------------- rotations
+def quat_to_matrix(q: Sequence[float]) -> np.ndarray:
+    """Rotation matrix (body -> world) of a quaternion (w, x, y, z); normalised here."""
+    w, x, y, z = (float(v) for v in q)
+    n = w * w + x * x + y * y + z * z
+    s = 2.0 / n if n > 0.0 else 0.0
+    return np.array([
+        [1 - s * (y * y + z * z), s * (x * y - w * z), s * (x * z + w * y)],
+        [s * (x * y + w * z), 1 - s * (x * x + z * z), s * (y * z - w * x)],
+        [s * (x * z - w * y), s * (y * z + w * x), 1 - s * (x * x + y * y)],
+    ])
+
+
+def quat_to_rpy(q: Sequence[float]) -> np.ndarray:
+    """(roll, pitch, yaw) in rad of a unit quaternion (w, x, y, z), ZYX convention."""
+    w, x, y, z = (float(v) for v in q)
+    roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+    pitch = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
+    yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    return np.array([roll, pitch, yaw])
+
+
+def rot_z(yaw: float) -> np.ndarray:
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def state_vector(height: float, quat_wxyz: Sequence[float], v_world: Sequence[float],
+                 w_body: Sequence[float]) -> np.ndarray:
+    """s = [h, roll, pitch, yaw, vx, vy, vz, wx, wy, wz]; velocities in the heading frame."""
+    rpy = quat_to_rpy(quat_wxyz)
+    r_wb = quat_to_matrix(quat_wxyz)
+    r_hw = rot_z(float(rpy[2])).T                      # world -> heading
+    v_h = r_hw @ np.asarray(v_world, dtype=float)
+    w_h = r_hw @ (r_wb @ np.asarray(w_body, dtype=float))
+    return np.concatenate(([float(height)], rpy, v_h, w_h))
+
+
+def desired_state(vx_ref: float, wz_ref: float, height: float = 0.30) -> np.ndarray:
+    """s_d = [height, 0, 0, 0, vx_ref, 0, 0, 0, 0, wz_ref]."""
+    sd = np.zeros(STATE_DIM)
+    sd[I_H], sd[I_VX], sd[I_WZ] = height, vx_ref, wz_ref
+    return sd
+
+
+def tracking_error(s: np.ndarray, s_d: np.ndarray) -> np.ndarray:
+    """e = s - s_d, with e_yaw = 0 (heading is steered through wz)."""
+    e = np.asarray(s, dtype=float) - np.asarray(s_d, dtype=float)
+    e[I_YAW] = 0.0
+    return e
+
+
+# ----------------------------------------------------------------------------- leg kinematics
+class LegKinematics:
+    """Forward kinematics and Jacobians of the four legs (trunk frame), vectorised.
+
+    Same chain as ``rtl_sim_bridge.go2_model.foot_position``: hip joint at
+    ``(sx hx, sy hy, hz)``, abduction about x, thigh joint ``sy d`` outward, thigh and calf
+    pitch about y, calf length to the foot-sphere centre. With ``s1 = sin q1``,
+    ``s12 = sin(q1 + q2)`` etc. the foot before abduction is
+    ``u = (-L1 s1 - L2 s12, sy d, -L1 c1 - L2 c12)`` and ``p = hip + Rx(q0) u``.
+    """
+
+    def __init__(self, hip_offset: Sequence[float], thigh_offset: float, thigh_length: float,
+                 calf_length: float, foot_radius: float) -> None:
+        hx, hy, hz = (float(v) for v in hip_offset)
+        self.sx = np.array([1.0 if leg[0] == "F" else -1.0 for leg in LEG_NAMES])
+        self.sy = np.array([1.0 if leg[1] == "L" else -1.0 for leg in LEG_NAMES])
+        self.hip = np.stack([self.sx * hx, self.sy * hy, np.full(4, hz)], axis=1)   # (4, 3)
+        self.d, self.l1, self.l2 = float(thigh_offset), float(thigh_length), float(calf_length)
+        self.foot_radius = float(foot_radius)
+
+    @classmethod
+    def from_robot(cls, robot: Any) -> "LegKinematics":
+        """From a ``rtl_sim_bridge.go2_model.Go2Config`` (duck-typed)."""
+        return cls(robot.hip.offset, robot.thigh.offset, robot.thigh.length, robot.calf.length, robot.foot.radius)
+
+    def forward(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Feet (4, 3) in the trunk frame (m) and Jacobians (4, 3, 3) d p / d (q0, q1, q2)."""
+        q = np.asarray(q, dtype=float).reshape(4, 3)
+        q0, q1, q12 = q[:, 0], q[:, 1], q[:, 1] + q[:, 2]
+        c0, s0 = np.cos(q0), np.sin(q0)
+        c1, s1, c12, s12 = np.cos(q1), np.sin(q1), np.cos(q12), np.sin(q12)
+        ux = -self.l1 * s1 - self.l2 * s12
+        uy = self.sy * self.d
+        uz = -self.l1 * c1 - self.l2 * c12
+        feet = self.hip + np.stack([ux, c0 * uy - s0 * uz, s0 * uy + c0 * uz], axis=1)
+        jac = np.zeros((4, 3, 3))
+        jac[:, 1, 0] = -s0 * uy - c0 * uz
+        jac[:, 2, 0] = c0 * uy - s0 * uz
+        # d u / d q1 = (uz, 0, -ux); d u / d q2 = (-L2 c12, 0, L2 s12); then rotate by Rx(q0).
+        for k, (ax, az) in ((1, (uz, -ux)), (2, (-self.l2 * c12, self.l2 * s12))):
+            jac[:, 0, k] = ax
+            jac[:, 1, k] = -s0 * az
+            jac[:, 2, k] = c0 * az
+        return feet, jac
+
+
+# ----------------------------------------------------------------------------- the filter
+@dataclass
+class StateEstimate:
+    """One estimate. Frames: world = ``odom``; body = ``base_link``."""
+
+    stamp: float                 # s (sim time of the last sample used)
+    position: np.ndarray         # (3,) world, m: x, y integrated, z = height
+    quat_wxyz: np.ndarray        # (4,) body -> world (from the IMU)
+    rpy: np.ndarray              # (3,) rad, ZYX
+    v_world: np.ndarray          # (3,) m/s
+    w_body: np.ndarray           # (3,) rad/s (gyro)
+    height: float                # m above the ground under the feet
+    covariance: np.ndarray       # (4, 4) of [vx, vy, vz, h]
+    n_stance: int                # stance legs used in the last correction
+    initialised: bool            # a leg measurement has been fused
+
+    @property
+    def s(self) -> np.ndarray:
+        """The 10-dim state (velocities in the heading frame)."""
+        return state_vector(self.height, self.quat_wxyz, self.v_world, self.w_body)
+
+    def error(self, vx_ref: float, wz_ref: float, height_ref: float = 0.30) -> tuple[np.ndarray, np.ndarray]:
+        """(e, s_d) against the navigation reference (vx_ref m/s, wz_ref rad/s)."""
+        s_d = desired_state(vx_ref, wz_ref, height_ref)
+        return tracking_error(self.s, s_d), s_d
+
+
+@dataclass
+class EstimatorCounters:
+    imu_samples: int = 0
+    imu_rejected: int = 0            # non-finite / zero quaternion
+    imu_out_of_order: int = 0        # stamp did not advance
+    imu_gaps: int = 0                # dt > max_dt (clipped)
+    leg_samples: int = 0
+    leg_rejected: int = 0            # non-finite joints / contacts
+    no_stance: int = 0               # fewer stance legs than min_stance_legs: predict only
+    legs_dropped: int = 0            # stance legs rejected as outliers
+    reasons: dict[str, int] = field(default_factory=dict)
+
+
+class StateEstimator:
+    """Kalman filter of REFERENCE §7. Call :meth:`predict` per IMU sample and :meth:`correct` per
+    joint-state sample (any interleaving; both take sim-time stamps, s)."""
+
+    def __init__(self, cfg: EstimatorConfig | None = None, robot: Any = None,
+                 kinematics: LegKinematics | None = None) -> None:
+        self.cfg = cfg if cfg is not None else load_estimator_config()
+        if kinematics is None:
+            if robot is None:
+                from rtl_sim_bridge.go2_model import load_robot_config  # the robot description
+                robot = load_robot_config()
+            kinematics = LegKinematics.from_robot(robot)
+        self.kin = kinematics
+        c = self.cfg
+        self.Q = np.diag(np.asarray(c.process_noise, dtype=float))
+        self.R = c.measurement_noise_scale * np.diag(np.asarray(c.measurement_noise, dtype=float))
+        self.reset()
+
+    def reset(self, position: Sequence[float] = (0.0, 0.0), stamp: float | None = None) -> None:
+        """Back to rest at ``position`` (x, y in m); orientation identity until the next IMU sample."""
+        c = self.cfg
+        self.x = np.array([0.0, 0.0, 0.0, c.initial_height])
+        self.P = np.diag([c.initial_velocity_std ** 2] * 3 + [c.initial_height_std ** 2])
+        self.xy = np.array(position, dtype=float)[:2].copy()
+        self.quat = np.array([1.0, 0.0, 0.0, 0.0])
+        self.rot = np.eye(3)
+        self.gyro = np.zeros(3)
+        self.stamp_imu: float | None = stamp
+        self.stamp: float = 0.0 if stamp is None else float(stamp)
+        self.n_stance = 0
+        self.initialised = False
+        self.counters = EstimatorCounters()
+        self.last_reason = ""
+
+    def _note(self, reason: str) -> None:
+        self.last_reason = reason
+        key = reason.split(":")[0]
+        self.counters.reasons[key] = self.counters.reasons.get(key, 0) + 1
+
+    # -- IMU: orientation, angular velocity, prediction -----------------------------------
+    def predict(self, stamp: float, quat_wxyz: Sequence[float], gyro: Sequence[float],
+                acc: Sequence[float]) -> bool:
+        """Fuse one IMU sample (stamp s; quaternion w x y z; gyro rad/s; specific force m/s^2,
+        both in ``imu_link`` = body axes). Returns False (and counts why) when it is skipped."""
+        self.counters.imu_samples += 1
+        quat = np.asarray(quat_wxyz, dtype=float)
+        gyro_a = np.asarray(gyro, dtype=float)
+        acc_a = np.asarray(acc, dtype=float)
+        if quat.shape != (4,) or gyro_a.shape != (3,) or acc_a.shape != (3,):
+            self.counters.imu_rejected += 1
+            self._note("imu rejected: wrong shape")
+            return False
+        if not (math.isfinite(stamp) and np.isfinite(quat).all() and np.isfinite(gyro_a).all()
+                and np.isfinite(acc_a).all()):
+            self.counters.imu_rejected += 1
+            self._note("imu rejected: non-finite value")
+            return False
+        norm = float(np.linalg.norm(quat))
+        if norm < 1e-6:
+            self.counters.imu_rejected += 1
+            self._note("imu rejected: zero quaternion")
+            return False
+        if self.stamp_imu is not None and stamp <= self.stamp_imu:
+            self.counters.imu_out_of_order += 1
+            self._note(f"imu skipped: stamp {stamp:.4f} does not advance past {self.stamp_imu:.4f}")
+            return False
+        self.quat = quat / norm
+        self.rot = quat_to_matrix(self.quat)
+        self.gyro = gyro_a.copy()
+        if self.stamp_imu is None:          # first sample: orientation only, nothing to integrate
+            self.stamp_imu = self.stamp = float(stamp)
+            return True
+        dt = float(stamp) - self.stamp_imu
+        if dt > self.cfg.max_dt:
+            self.counters.imu_gaps += 1
+            self._note(f"imu gap: {dt:.3f} s > max_dt, integrated as {self.cfg.max_dt} s")
+            dt = self.cfg.max_dt
+        self.stamp_imu = self.stamp = float(stamp)
+        a = self.rot @ acc_a
+        a[2] -= self.cfg.gravity
+        x = self.x
+        x[3] += x[2] * dt + 0.5 * a[2] * dt * dt
+        x[0:3] += a * dt
+        # P = F P F' with F = I + dt e_h e_vz'  (h row picks up vz).
+        P = self.P
+        P[3, :] += dt * P[2, :]
+        P[:, 3] += dt * P[:, 2]
+        P += self.Q
+        self.xy += x[0:2] * dt
+        return True
+
+    # -- legs: measurement ----------------------------------------------------------------
+    def leg_measurement(self, q: Sequence[float], dq: Sequence[float],
+                        contacts: Sequence[bool]) -> tuple[np.ndarray, float, int] | None:
+        """(v_world (3), h (m), legs used) from stance legs, or None with no usable leg."""
+        feet, jac = self.kin.forward(np.asarray(q, dtype=float))
+        stance = np.asarray(contacts, dtype=bool).reshape(4)
+        if int(stance.sum()) < self.cfg.min_stance_legs:
+            return None
+        dq3 = np.asarray(dq, dtype=float).reshape(4, 3)
+        v_rel = np.einsum("lij,lj->li", jac, dq3) + np.cross(self.gyro, feet)   # foot vel. rel. to base, body
+        v_legs = -(v_rel @ self.rot.T)                                          # base vel., world, per leg
+        h_legs = -(feet @ self.rot.T)[:, 2] + self.kin.foot_radius
+        idx = np.flatnonzero(stance)
+        if idx.size >= 3:
+            med = np.median(v_legs[idx], axis=0)
+            good = np.linalg.norm(v_legs[idx] - med, axis=1) <= self.cfg.leg_outlier_mps
+            self.counters.legs_dropped += int(idx.size - good.sum())
+            idx = idx[good]
+            if idx.size < self.cfg.min_stance_legs:
+                return None
+        return v_legs[idx].mean(axis=0), float(h_legs[idx].mean()), int(idx.size)
+
+    def correct(self, stamp: float, q: Sequence[float], dq: Sequence[float],
+                contacts: Sequence[bool]) -> bool:
+        """Fuse one joint-state sample (12 angles rad, 12 rates rad/s, JOINT_NAMES order) and the
+        four contact flags (FR, FL, RR, RL). Returns False (and counts why) when not fused."""
+        self.counters.leg_samples += 1
+        q_a, dq_a = np.asarray(q, dtype=float), np.asarray(dq, dtype=float)
+        if q_a.size != 12 or dq_a.size != 12 or len(contacts) != 4:
+            self.counters.leg_rejected += 1
+            self._note("joints rejected: wrong size")
+            return False
+        if not (np.isfinite(q_a).all() and np.isfinite(dq_a).all() and math.isfinite(stamp)):
+            self.counters.leg_rejected += 1
+            self._note("joints rejected: non-finite value")
+            return False
+        meas = self.leg_measurement(q_a, dq_a, contacts)
+        if meas is None:
+            self.counters.no_stance += 1
+            self.n_stance = 0
+            self._note("no stance legs: predict only")
+            return False
+        v, h, n = meas
+        return self.update_measurement(stamp, v, h, n)
+
+    def update_measurement(self, stamp: float, v_world: Sequence[float], height: float, n_stance: int = 4) -> bool:
+        """The Kalman correction with a ready measurement: base velocity (world, m/s) and height (m)."""
+        z = np.array([v_world[0], v_world[1], v_world[2], height], dtype=float)
+        if not (np.isfinite(z).all() and math.isfinite(stamp)):
+            self.counters.leg_rejected += 1
+            self._note("measurement rejected: non-finite value")
+            return False
+        self.n_stance = int(n_stance)
+        self.stamp = max(self.stamp, float(stamp))
+        if not self.initialised and self.cfg.init_from_first_measurement:
+            self.x = z
+            self.P = self.R.copy()
+            self.initialised = True
+            return True
+        self.initialised = True
+        S = self.P + self.R
+        K = np.linalg.solve(S, self.P).T         # P S^-1 (P, S symmetric)
+        self.x = self.x + K @ (z - self.x)
+        IK = np.eye(4) - K
+        self.P = IK @ self.P @ IK.T + K @ self.R @ K.T   # Joseph form: stays symmetric PSD
+        return True
+
+    # -- output ---------------------------------------------------------------------------
+    def estimate(self) -> StateEstimate:
+        h = float(self.x[3])
+        return StateEstimate(
+            stamp=self.stamp,
+            position=np.array([self.xy[0], self.xy[1], h]),
+            quat_wxyz=self.quat.copy(),
+            rpy=quat_to_rpy(self.quat),
+            v_world=self.x[0:3].copy(),
+            w_body=self.gyro.copy(),
+            height=h,
+            covariance=self.P.copy(),
+            n_stance=self.n_stance,
+            initialised=self.initialised,
+        )
