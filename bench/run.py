@@ -17,12 +17,16 @@ from rtl_common.dds import confine
 confine()
 
 ROOT = Path(__file__).resolve().parents[1]
-SECTIONS = ("bench_sim",)
+# section name -> module with run(report); bench_* modules live beside this file.
+SECTIONS = {
+    "sim": "bench_sim",
+    "navigation": "rtl_navigation.bench_navigation",
+}
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("sections", nargs="*", default=list(SECTIONS), help=f"subset of {SECTIONS}")
+    parser.add_argument("sections", nargs="*", default=list(SECTIONS), help=f"subset of {list(SECTIONS)}")
     args = parser.parse_args()
     sys.path.insert(0, str(Path(__file__).parent))
     rows: list[tuple[str, str, str]] = []
@@ -37,7 +41,7 @@ def main() -> int:
         if section not in SECTIONS:
             parser.error(f"unknown section '{section}' (known: {', '.join(SECTIONS)})")
         print(f"[{section}]", flush=True)
-        importlib.import_module(section).run(report)
+        importlib.import_module(SECTIONS[section]).run(report)
     out = ROOT / "results" / "bench.md"
     out.parent.mkdir(exist_ok=True)
     lines = ["| benchmark | measured | ratio / target |", "|---|---|---|"]

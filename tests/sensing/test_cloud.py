@@ -96,7 +96,8 @@ def test_region_of_interest_and_voxels():
     got = sorted(map(tuple, np.round(res.points, 3)))
     assert (11.01, 0.005, 0.3) in got and (10.0, 2.0, -0.1) in got
     # yaw 90 deg: camera-frame x becomes world y
-    res = proc.process(np.array([[1.0, 0.0, 0.0]]), 0.0, 0.0, [0, 0, 0], [math.cos(math.pi / 4), 0, 0, math.sin(math.pi / 4)])
+    quat = [math.cos(math.pi / 4), 0, 0, math.sin(math.pi / 4)]
+    res = proc.process(np.array([[1.0, 0.0, 0.0]]), 0.0, 0.0, [0, 0, 0], quat)
     np.testing.assert_allclose(res.points[0], [0.0, 1.0, 0.0], atol=1e-6)
 
 

@@ -119,25 +119,43 @@ def walk(sim: Simulator, ctrl: LegController, duration: float, command: Command,
     return log
 
 
-def heading_command(waypoints: list[tuple[float, float]], vx: float, k_yaw: float, wz_max: float,
-                    wz_rate: float, period: float, reach: float = 0.5, final_vx: float = 0.0) -> Command:
-    """Steer along waypoints: wz = clip(k_yaw * heading error), rate-limited; vx ramps in over 1 s.
+def densify(path: np.ndarray, spacing: float) -> np.ndarray:
+    """The polyline resampled with at most ``spacing`` m between points (vertices kept)."""
+    out = [path[0]]
+    for a, b in zip(path[:-1], path[1:]):
+        n = max(1, int(np.ceil(np.linalg.norm(b - a) / spacing)))
+        out += [a + (b - a) * k / n for k in range(1, n + 1)]
+    return np.array(out)
 
-    After the last waypoint the command is (final_vx, 0).
+
+def path_command(path: np.ndarray, vx: float, lookahead: float, k_yaw: float, wz_max: float,
+                 wz_rate: float, period: float, ramp_s: float = 1.0, goal_tolerance: float = 0.3,
+                 spacing: float = 0.05) -> Command:
+    """Pure pursuit along a polyline ``path`` (N, 2), world m (resampled every ``spacing`` m).
+
+    The target is the first path point at least ``lookahead`` m ahead of the closest point
+    (progress along the path never goes back); wz = clip(k_yaw * heading error, +-wz_max),
+    changed by at most ``wz_rate`` rad/s per second; vx ramps in over ``ramp_s`` s and is
+    scaled by max(0, cos(heading error)). Within ``goal_tolerance`` of the end it commands
+    (0, 0): trotting in place.
     """
+    pts = densify(np.asarray(path, dtype=float).reshape(-1, 2), spacing)
     st = {"i": 0, "wz": 0.0}
-    wps = [np.asarray(w, dtype=float) for w in waypoints]
 
     def cmd(t: float, state: RobotState) -> tuple[float, float]:
-        while st["i"] < len(wps) and np.linalg.norm(wps[st["i"]] - state.position[:2]) < reach:
-            st["i"] += 1
-        if st["i"] >= len(wps):
-            target_wz, v = 0.0, final_vx
+        xy = np.asarray(state.position[:2], dtype=float)
+        window = pts[st["i"]:]
+        st["i"] += int(np.argmin(np.linalg.norm(window - xy, axis=1)))
+        if np.linalg.norm(pts[-1] - xy) < goal_tolerance:
+            target_wz, v = 0.0, 0.0
         else:
-            d = wps[st["i"]] - state.position[:2]
-            err = np.arctan2(d[1], d[0]) - state.yaw
+            ahead = (np.linalg.norm(pts[st["i"]:] - xy, axis=1) >= lookahead) & (np.arange(len(pts) - st["i"]) > 0)
+            k = st["i"] + (int(np.argmax(ahead)) if ahead.any() else len(pts) - 1 - st["i"])
+            d = pts[k] - xy
+            err = float(np.arctan2(d[1], d[0]) - state.yaw)
             err = float(np.arctan2(np.sin(err), np.cos(err)))
-            target_wz, v = float(np.clip(k_yaw * err, -wz_max, wz_max)), vx * min(1.0, t)
+            target_wz = float(np.clip(k_yaw * err, -wz_max, wz_max))
+            v = vx * min(1.0, t / ramp_s if ramp_s > 0 else 1.0) * max(0.0, float(np.cos(err)))
         step = wz_rate * period
         st["wz"] += float(np.clip(target_wz - st["wz"], -step, step))
         return v, st["wz"]

@@ -7,6 +7,10 @@ stance, FL and RR start in swing).
 
 Contact-state correction (the rule), per leg and per control tick, from the measured contacts:
 
+- HOLD (delayed lift-off): scheduled swing, but fewer than ``liftoff_min_support`` other feet
+  are on the ground as stance feet (the other pair is late): the foot stays a loaded stance foot,
+  for at most ``liftoff_max_delay`` of the swing; the swing then runs in the time left (progress
+  re-scaled to [0, 1]). This keeps the trot from dropping to one or no supporting foot.
 - SWING: scheduled swing, no early touchdown yet. The foot follows the swing trajectory and
   carries no force in the stance QP.
 - EARLY: scheduled swing, and the foot has reported contact at a swing progress
@@ -35,7 +39,8 @@ import numpy as np
 
 from rtl_locomotion.locomotion_config import GaitConfig
 
-SWING, EARLY, STANCE, LATE, LOST = "swing", "early", "stance", "late", "lost"
+SWING, EARLY, STANCE, LATE, LOST, HOLD = "swing", "early", "stance", "late", "lost", "hold"
+LOADED = (STANCE, EARLY, LOST, HOLD)
 N_LEGS = 4
 
 
@@ -45,11 +50,12 @@ class GaitState:
 
     phase: np.ndarray            # (4,) cycle phase in [0, 1)
     scheduled_stance: np.ndarray  # (4,) bool
-    mode: tuple[str, ...]        # SWING | EARLY | STANCE | LATE | LOST
-    loaded: np.ndarray           # (4,) bool: carries force in the stance QP (STANCE, EARLY, LOST)
-    swing_progress: np.ndarray   # (4,) in [0, 1] during a scheduled swing, 1 otherwise
+    mode: tuple[str, ...]        # SWING | EARLY | STANCE | LATE | LOST | HOLD
+    loaded: np.ndarray           # (4,) bool: carries force in the stance QP (STANCE, EARLY, LOST, HOLD)
+    swing_progress: np.ndarray   # (4,) in [0, 1] during the (possibly delayed) swing, 1 otherwise
+    swing_time: np.ndarray       # (4,) duration of that swing (s): shortened by a delayed lift-off
     stance_progress: np.ndarray  # (4,) in [0, 1] during a scheduled stance, 0 otherwise
-    lift_off: np.ndarray         # (4,) bool: the scheduled swing began since the last tick
+    lift_off: np.ndarray         # (4,) bool: the swing began at this tick
     late_time: np.ndarray        # (4,) s since the contact was due or lost, LATE legs; else 0
 
 
@@ -80,6 +86,7 @@ class TrotGait:
         self._touched = np.zeros(N_LEGS, dtype=bool)   # early touchdown in the current swing
         self._seen = np.zeros(N_LEGS, dtype=bool)      # contact seen in the current stance
         self._miss_since = np.full(N_LEGS, np.nan)     # when a due contact went missing (s)
+        self._swing_start = np.full(N_LEGS, np.nan)    # scheduled-swing fraction at actual lift-off
 
     def phases(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """(phase (4,), cycle index (4,)) at time t."""
@@ -100,17 +107,34 @@ class TrotGait:
         prev = np.zeros(N_LEGS, dtype=bool) if first else self._prev_sched
         # a new scheduled period started (also catches a whole period skipped between ticks)
         new_period = (sched != prev) | (cycle != self._prev_cycle)
-        lift_off = ~sched & (new_period | first)
+        begin_swing = ~sched & (new_period | first)
         begin_stance = sched & (new_period | first)
-        self._touched[lift_off] = False
+        self._touched[begin_swing] = False
+        self._swing_start[begin_swing] = np.nan
         self._seen[begin_stance] = self._touched[begin_stance]
         self._seen |= sched & contacts
-        swing_prog = np.where(sched, 1.0, (phase - cfg.duty) / (1.0 - cfg.duty))
+        raw_swing = np.where(sched, 1.0, (phase - cfg.duty) / (1.0 - cfg.duty))
         stance_prog = np.where(sched, phase / cfg.duty, 0.0)
+        supporting = contacts & (sched | self._touched)
+        swing_prog = np.ones(N_LEGS)
+        swing_time = np.full(N_LEGS, self.swing_duration)
+        lift_off = np.zeros(N_LEGS, dtype=bool)
         late_time = np.zeros(N_LEGS)
         modes: list[str] = []
         for i in range(N_LEGS):
             if not sched[i] and not self._touched[i]:
+                if np.isnan(self._swing_start[i]):
+                    others = int(supporting.sum()) - int(supporting[i])
+                    if (contacts[i] and others < cfg.liftoff_min_support
+                            and raw_swing[i] < cfg.liftoff_max_delay):
+                        modes.append(HOLD)
+                        self._miss_since[i] = np.nan
+                        continue
+                    self._swing_start[i] = raw_swing[i]
+                    lift_off[i] = True
+                s0 = self._swing_start[i]
+                swing_prog[i] = (raw_swing[i] - s0) / (1.0 - s0)
+                swing_time[i] = (1.0 - s0) * self.swing_duration
                 if contacts[i] and swing_prog[i] >= cfg.early_touchdown_progress:
                     self._touched[i] = True
                 else:
@@ -129,7 +153,7 @@ class TrotGait:
             late_time[i] = t - self._miss_since[i]
         self._prev_sched = sched.copy()
         self._prev_cycle = cycle.copy()
-        loaded = np.array([m in (STANCE, EARLY, LOST) for m in modes])
+        loaded = np.array([m in LOADED for m in modes])
         return GaitState(phase=phase, scheduled_stance=sched, mode=tuple(modes), loaded=loaded,
-                         swing_progress=swing_prog, stance_progress=stance_prog, lift_off=lift_off,
-                         late_time=late_time)
+                         swing_progress=swing_prog, swing_time=swing_time, stance_progress=stance_prog,
+                         lift_off=lift_off, late_time=late_time)

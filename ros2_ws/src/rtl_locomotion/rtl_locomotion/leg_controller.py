@@ -118,7 +118,7 @@ class LegController:
         self.ground.update(feet_w, gs.loaded & contacts, base[2] - state.height)
         t_stance = self.gait.stance_duration
         t_swing = self.gait.swing_duration
-        look = cfg.swing.lookahead * cfg.control_period / t_swing
+        look_s = cfg.swing.lookahead * cfg.control_period
         for i in range(N_LEGS):
             sl = slice(3 * i, 3 * i + 3)
             if gs.loaded[i]:
@@ -142,11 +142,11 @@ class LegController:
                 self.swing.lift_off(i, feet_w[i])
             late = gs.mode[i] == LATE
             if not late:
-                time_left = (1.0 - float(gs.swing_progress[i])) * t_swing
+                time_left = (1.0 - float(gs.swing_progress[i])) * float(gs.swing_time[i])
                 self.swing.foothold(i, base, r_body, state.yaw, v_w, float(w_w[2]), vx_ref, self.ground,
                                     time_left, t_stance)
-            progress = min(1.0, float(gs.swing_progress[i]) + look)
-            p_t, v_t = self.swing.target(i, progress, t_swing, late, float(gs.late_time[i]))
+            progress = min(1.0, float(gs.swing_progress[i]) + look_s / float(gs.swing_time[i]))
+            p_t, v_t = self.swing.target(i, progress, float(gs.swing_time[i]), late, float(gs.late_time[i]))
             q_des[sl], dq_des[sl] = self.swing.joint_targets(i, p_t, v_t, base, v_w, w_w, r_body)
             kp[sl] = cfg.swing.kp
             kd[sl] = cfg.swing.kd

@@ -68,6 +68,9 @@ class GaitConfig:
     phase_offsets: list[float] = spec([0.0, 0.5, 0.5, 0.0], ge=0.0, lt=1.0, **_V4, doc="FR, FL, RR, RL")
     early_touchdown_progress: float = spec(0.55, ge=0.0, le=1.0,
                                            doc="swing fraction after which a measured contact ends the swing")
+    liftoff_min_support: int = spec(2, ge=0, le=3,
+                                    doc="delay a lift-off while fewer other feet support (0: never delay)")
+    liftoff_max_delay: float = spec(0.3, ge=0.0, lt=1.0, doc="longest lift-off delay, fraction of the swing")
     late_touchdown: bool = spec(True, doc="a stance foot without contact is unloaded and keeps reaching down")
 
 
@@ -110,9 +113,9 @@ class StanceConfig:
     regularization: float = spec(1e-4, ge=0.0, le=10.0, doc="reg in + reg ||f||^2, 1/N^2 scale")
     kd: float = spec(0.0, ge=0.0, le=10.0, doc="joint damping on stance legs, N m s/rad")
     gravity_compensation: bool = spec(True, doc="add leg gravity torques to stance legs")
-    joint_damping_compensation: float = spec(0.0, ge=0.0, le=1.0,
+    joint_damping_compensation: float = spec(1.0, ge=0.0, le=1.0,
                                              doc="stance legs: add this share of the joint damping torque (d dq)")
-    joint_friction_compensation: float = spec(0.0, ge=0.0, le=1.0,
+    joint_friction_compensation: float = spec(1.0, ge=0.0, le=1.0,
                                               doc="stance legs: add this share of the joint friction loss")
     friction_velocity: float = spec(0.2, gt=0.0, le=10.0, doc="friction compensation = loss tanh(dq / this), rad/s")
     # OSQP settings

@@ -22,8 +22,9 @@ contact points (GroundPlane; before three feet have touched: base z - h + foot r
 estimated base height). xy follows a quintic smoothstep from start to
 end; z adds an ``apex_height`` bump 64 s^3 (1 - s)^3 to the straight start-end line (zero
 velocity at both ends), while xy already arrives at progress ``xy_fraction`` so the foot comes
-down vertically over ground. A LATE leg (gait.py) holds the end xy and keeps reaching down at
-``late_reach_speed`` up to ``late_reach_max`` below the planned end. The world targets are turned
+down vertically over ground. A LATE leg (gait.py; no touchdown yet) holds the planned end xy and
+keeps reaching down at ``late_reach_speed`` up to ``late_reach_max`` below it; a LOST leg (loaded,
+contact lost) does the same from its last contact point. The world targets are turned
 into base-relative ones (p - p_base, v - v_base - w x r) and then into joint targets by IK.
 """
 from __future__ import annotations
@@ -186,6 +187,7 @@ class GroundPlane:
         self.points = np.zeros((4, 3))
         self.known = np.zeros(4, dtype=bool)
         self.coef = np.zeros(3)
+        self.fitted = False
         self._base_z = 0.0
 
     def update(self, feet_world: np.ndarray, touching: np.ndarray, base_ground_z: float) -> None:
@@ -194,14 +196,17 @@ class GroundPlane:
         self.points[touching] = feet_world[touching]
         self.known |= touching
         self._base_z = base_ground_z + self.foot_radius
-        if self.use_feet and self.known.sum() >= 3:
+        if self.use_feet and touching.any() and self.known.sum() >= 3:
             pts = self.points[self.known]
             mat = np.column_stack((np.ones(len(pts)), pts[:, 0], pts[:, 1]))
-            self.coef = np.linalg.lstsq(mat, pts[:, 2], rcond=None)[0]
+            normal = mat.T @ mat
+            if abs(np.linalg.det(normal)) > 1e-12:   # feet not collinear
+                self.coef = np.linalg.solve(normal, mat.T @ pts[:, 2])
+                self.fitted = True
 
     def foot_z(self, x: float, y: float) -> float:
         """Estimated foot-centre z (world, m) of a foot standing at (x, y)."""
-        if self.use_feet and self.known.sum() >= 3:
+        if self.fitted:
             return float(self.coef[0] + self.coef[1] * x + self.coef[2] * y)
         return self._base_z
 
@@ -278,7 +283,9 @@ class SwingPlanner:
         and speed limits.
         """
         p_rel = p_world - base_pos
-        v_rel = v_world - base_vel - np.cross(w_world, p_rel)
+        w = w_world
+        v_rel = v_world - base_vel - np.array([w[1] * p_rel[2] - w[2] * p_rel[1], w[2] * p_rel[0] - w[0] * p_rel[2],
+                                               w[0] * p_rel[1] - w[1] * p_rel[0]])
         p_body = r_body.T @ p_rel
         v_body = r_body.T @ v_rel
         q, _ = leg_ik(self.geom, leg, p_body, self.cfg.min_leg_length, self.cfg.max_leg_length_ratio)

@@ -451,3 +451,298 @@ class PatchLMI:
         gain = Gain(Q=Q, R=R, T=T, s=s.copy(), tick=tick, beta=float(beta))
         return SolveResult("solved", gain, float(beta), time.perf_counter() - t0, solver_time, int(sol.iterations),
                            status)
+
+
+# --------------------------------------------------------------------------------------------
+# The structured (channel) form: same LMIs, solved in the attitude-free frame, block by block
+# --------------------------------------------------------------------------------------------
+
+class _Conic:
+    """Tiny helper that assembles ``A z + s = b, s in K`` from named variable blocks."""
+
+    def __init__(self) -> None:
+        self.vars: dict[str, tuple[int, int]] = {}
+        self.nz = 0
+        self.rows_a: list[np.ndarray] = []
+        self.rows_b: list[np.ndarray] = []
+        self.cones: list[tuple[str, int]] = []
+        self.nrows = 0
+
+    def var(self, name: str, size: int) -> slice:
+        self.vars[name] = (self.nz, size)
+        self.nz += size
+        return slice(self.nz - size, self.nz)
+
+    def _rows(self, coefs: dict[str, np.ndarray], const: np.ndarray, kind: str, dim: int) -> int:
+        """coefs: var -> (size, L) row coefficients of M(z) = const + sum; stored as s = b - A z."""
+        L = const.shape[0]
+        a = np.zeros((L, 0))
+        start = self.nrows
+        self.rows_a.append((coefs, L))  # type: ignore[arg-type]
+        self.rows_b.append(const.copy())
+        self.cones.append((kind, dim))
+        self.nrows += L
+        del a
+        return start
+
+    def psd(self, coefs: dict[str, np.ndarray], const: np.ndarray, delta: float) -> int:
+        """M(z) = const + sum_v sum_j z_vj coefs[v][j] >= delta I (coefs[v]: (size_v, nb, nb))."""
+        nb = const.shape[0]
+        if nb == 1:
+            return self.nonneg({k: v[:, 0, 0][:, None] for k, v in coefs.items()}, const[0:1, 0] - delta)
+        sv = _Svec(nb)
+        return self._rows({k: sv.vec(v) for k, v in coefs.items()}, sv.vec(const - delta * np.eye(nb)), "psd", nb)
+
+    def nonneg(self, coefs: dict[str, np.ndarray], const: np.ndarray) -> int:
+        """const + sum_v coefs[v].T z_v >= 0 elementwise (coefs[v]: (size_v, L))."""
+        return self._rows(coefs, np.asarray(const, dtype=float), "nonneg", len(const))
+
+    def build(self, clarabel):  # noqa: ANN001
+        a = np.zeros((self.nrows, self.nz))
+        r0 = 0
+        for coefs, L in self.rows_a:  # type: ignore[misc]
+            for name, c in coefs.items():
+                start, size = self.vars[name]
+                a[r0:r0 + L, start:start + size] = -c.T
+            r0 += L
+        b = np.concatenate(self.rows_b)
+        cones = []
+        for kind, dim in self.cones:
+            if kind == "psd":
+                cones.append(clarabel.PSDTriangleConeT(dim))
+            elif cones and isinstance(cones[-1], clarabel.NonnegativeConeT) and False:
+                pass
+            else:
+                cones.append(clarabel.NonnegativeConeT(dim))
+        return sp.csc_matrix(a), b, cones
+
+
+@dataclass(frozen=True)
+class _Channel:
+    states: tuple[int, ...]       # canonical state indices (position first)
+    action: int
+    rows: tuple[int, ...]         # safety rows of C living in this channel
+
+
+class ChannelPatchLMI:
+    """Theorem 1's LMIs with ``(Q, R, T)`` block-diagonal over the model's decoupled channels.
+
+    In the attitude-free frame of :meth:`TeacherModel.frame` the model splits into ``(h, vz | a_z)``,
+    ``(vx | a_x)``, ``(vy | a_y)`` and ``(roll|pitch|yaw, w'_x|y|z | a'_w)``; restricted to block-diagonal
+    ``Q0, R0, T0`` every LMI separates by channel except containment, which becomes
+    ``[[beta_b, x_b'], [x_b, Q_b]] >= 0`` with ``sum beta_b <= beta``. A solution maps back to physical
+    units at the attitude of ``s`` by ``Q = S' Q0 S, R = U' R0 S, T = U' T0 U`` and satisfies the five LMIs
+    at ``A(s)`` exactly (it is still checked there). The data do not depend on the attitude at all:
+    a solve only rewrites the state part of ``b``. Applicable when every safety row lives in one channel
+    and has no angular-velocity column, ``D`` is diagonal with equal bounds on ``a_w``, and the
+    containment uses the Schur form; otherwise :class:`PatchLMI` is used.
+    """
+
+    CHANNELS = ((I_H, 6), (4,), (5,), (I_ROLL, 7), (I_PITCH, 8), (3, 9))
+    ACTIONS = (2, 0, 1, 3, 4, 5)
+
+    @staticmethod
+    def applicable(cfg: TeacherConfig) -> tuple[bool, str]:
+        sets = cfg.teacher_sets()
+        if cfg.lmi.containment != "schur":
+            return False, "containment form 'paper' needs the full problem"
+        if np.any(np.abs(sets.C[:, OMEGA]) > 0):
+            return False, "a safety row has angular-velocity columns"
+        for row in sets.C:
+            support = set(np.flatnonzero(np.abs(row) > 0))
+            if not any(support <= set(ch) for ch in ChannelPatchLMI.CHANNELS):
+                return False, "a safety row spans several channels"
+        dn = sets.D / sets.d[:, None]
+        if np.any(np.count_nonzero(np.abs(dn) > 0, axis=1) != 1):
+            return False, "an action row spans several inputs"
+        lim = sets.action_limits()
+        if not np.all(np.isfinite(lim)) or not np.allclose(lim[3:], lim[3]):
+            return False, "angular-acceleration bounds must be finite and equal"
+        # every input limited by exactly one row: the matrix form is then elementwise
+        if sorted(np.flatnonzero(np.abs(dn) > 0) % ACTION_DIM) != list(range(ACTION_DIM)) or len(dn) != ACTION_DIM:
+            return False, "D must bound each input by exactly one row"
+        return True, ""
+
+    def __init__(self, cfg: TeacherConfig) -> None:
+        import clarabel
+
+        ok, why = self.applicable(cfg)
+        if not ok:
+            raise ValueError(why)
+        self._clarabel = clarabel
+        self.cfg = cfg
+        self.model = cfg.teacher_model()
+        self.sets = cfg.teacher_sets()
+        pc, lc = cfg.patch, cfg.lmi
+        T = self.model.period
+        self.N = np.array(lc.state_scale, dtype=float)
+        self.M = self.sets.action_limits().astype(float)
+        a_coef = pc.alpha - (1.0 + 1.0 / pc.gamma) * pc.kappa
+        b_coef = 1.0 / (1.0 + pc.gamma)
+        delta = lc.margin
+        cb_full = self.sets.C / (self.sets.theta * self.sets.c)[:, None]
+        self.channels: list[_Channel] = []
+        for states, act in zip(self.CHANNELS, self.ACTIONS):
+            rows = tuple(i for i, row in enumerate(self.sets.C)
+                         if set(np.flatnonzero(np.abs(row) > 0)) <= set(states))
+            self.channels.append(_Channel(states, act, rows))
+        cp = _Conic()
+        self._slots_x: list[tuple[int, int, int]] = []    # (b index, state index, scale sign) for containment
+        self._d2_rows: list[tuple[int, int, str]] = []    # (b index, safety row, 'i'|'iii')
+        self._var: list[dict[str, slice]] = []
+        beta_terms: dict[str, np.ndarray] = {}
+        for bi, ch in enumerate(self.channels):
+            nb = len(ch.states)
+            sq = _Svec(nb)
+            vq = cp.var(f"q{bi}", sq.size)
+            vr = cp.var(f"r{bi}", nb)
+            vt = cp.var(f"t{bi}", 1)
+            vb = cp.var(f"b{bi}", 1)
+            self._var.append({"q": vq, "r": vr, "t": vt, "b": vb})
+            eq = sq.basis()                                            # (size, nb, nb)
+            er = np.eye(nb)[:, None, :]                                # (nb, 1, nb) unit rows
+            # normalised channel model
+            n_b = self.N[list(ch.states)]
+            m_b = self.M[ch.action]
+            a_b = np.eye(nb)
+            b_b = np.zeros((nb, 1))
+            if nb == 2:
+                a_b[0, 1] = T * n_b[1] / n_b[0]
+                b_b[1, 0] = T * m_b / n_b[1]
+            else:
+                b_b[0, 0] = T * m_b / n_b[0]
+            # 1. Schur [[Q, R'], [R, T]]
+            c_q = np.zeros((sq.size, nb + 1, nb + 1))
+            c_q[:, :nb, :nb] = eq
+            c_r = np.zeros((nb, nb + 1, nb + 1))
+            c_r[:, nb, :nb] = er[:, 0, :]
+            c_r[:, :nb, nb] = er[:, 0, :]
+            c_t = np.zeros((1, nb + 1, nb + 1))
+            c_t[0, nb, nb] = 1.0
+            cp.psd({f"q{bi}": c_q, f"r{bi}": c_r, f"t{bi}": c_t}, np.zeros((nb + 1, nb + 1)), delta)
+            # 3. action box: 1 - T~ >= delta (normalised input: |u| <= 1)
+            cp.nonneg({f"t{bi}": -np.ones((1, 1))}, np.array([1.0 - delta]))
+            # 2. patch box rows of this channel
+            if ch.rows:
+                cbn = cb_full[list(ch.rows)][:, list(ch.states)] * n_b[None, :]
+                c2 = -np.einsum("ia,kab,jb->kij", cbn, eq, cbn)
+                cp.psd({f"q{bi}": c2}, np.eye(len(ch.rows)), delta)
+            # 4. containment [[beta_b, x'], [x, Q]] >= 0
+            c4q = np.zeros((sq.size, nb + 1, nb + 1))
+            c4q[:, 1:, 1:] = eq
+            c4b = np.zeros((1, nb + 1, nb + 1))
+            c4b[0, 0, 0] = 1.0
+            start = cp.psd({f"q{bi}": c4q, f"b{bi}": c4b}, np.zeros((nb + 1, nb + 1)), 0.0)
+            sv4 = _Svec(nb + 1)
+            for j, st in enumerate(ch.states):
+                self._slots_x.append((start + int(sv4.pos[0, 1 + j]), st, 0))
+            # 5. decrease [[a Q, (A Q + B R)'], [A Q + B R, b Q]]
+            c5q = np.zeros((sq.size, 2 * nb, 2 * nb))
+            aq = np.einsum("ab,kbc->kac", a_b, eq)
+            c5q[:, :nb, :nb] = a_coef * eq
+            c5q[:, nb:, nb:] = b_coef * eq
+            c5q[:, nb:, :nb] = aq
+            c5q[:, :nb, nb:] = aq.transpose(0, 2, 1)
+            br = np.einsum("ab,kbc->kac", b_b, er)                     # (nb, nb, nb)
+            c5r = np.zeros((nb, 2 * nb, 2 * nb))
+            c5r[:, nb:, :nb] = br
+            c5r[:, :nb, nb:] = br.transpose(0, 2, 1)
+            cp.psd({f"q{bi}": c5q, f"r{bi}": c5r}, np.zeros((2 * nb, 2 * nb)), delta)
+            # 6. Definition 2 rows (optional): r^2 - c' Q c >= 0
+            if lc.definition2_rows:
+                for i in ch.rows:
+                    cn = self.sets.C[i, list(ch.states)] * n_b
+                    quad = np.einsum("a,kab,b->k", cn, eq, cn)[:, None]
+                    for kind in ("i", "iii"):
+                        idx = cp.nonneg({f"q{bi}": -quad}, np.zeros(1))
+                        self._d2_rows.append((idx, i, kind))
+            beta_terms[f"b{bi}"] = -np.ones((1, 1))
+        vbeta = cp.var("beta", 1)
+        beta_terms["beta"] = np.ones((1, 1))
+        cp.nonneg(beta_terms, np.zeros(1))                               # beta - sum beta_b >= 0
+        self.nz = cp.nz
+        self.ib = vbeta.start
+        self.A, self.b0, self.cones = cp.build(clarabel)
+        self.b = self.b0.copy()
+        # objective: beta - mu_q sum tr(Q~_b) + mu/2 |R~|^2
+        mu = lc.regularization
+        self.q = np.zeros(self.nz)
+        self.q[self.ib] = 1.0
+        pdiag = np.zeros(self.nz)
+        for bi, ch in enumerate(self.channels):
+            v = self._var[bi]
+            sq = _Svec(len(ch.states))
+            qsl = np.arange(v["q"].start, v["q"].stop)
+            self.q[qsl[sq.r == sq.c]] = -mu
+            pdiag[v["r"]] = mu
+        self.P = sp.diags(pdiag).tocsc()
+        self.settings = clarabel.DefaultSettings()
+        self.settings.verbose = False
+        self.settings.max_iter = cfg.solver.max_iter
+        self.settings.tol_gap_abs = cfg.solver.tol_gap
+        self.settings.tol_gap_rel = cfg.solver.tol_gap
+        self.settings.tol_feas = cfg.solver.tol_feas
+        self.settings.presolve_enable = False
+        self.settings.chordal_decomposition_enable = False
+        self.settings.max_threads = 1
+
+    def solve(self, s: np.ndarray, e: np.ndarray, e_star: np.ndarray, tau_rem: int | None = None,
+              tick: int = 0, time_limit_s: float | None = None) -> SolveResult:
+        """Same contract as :meth:`PatchLMI.solve`."""
+        t0 = time.perf_counter()
+        tau_rem = self.cfg.patch.tau if tau_rem is None else tau_rem
+        try:
+            s = np.asarray(s, dtype=float)
+            e_star = np.asarray(e_star, dtype=float)
+            e_hat = np.asarray(e, dtype=float) - e_star
+            if not (np.all(np.isfinite(e_hat)) and np.all(np.isfinite(s)) and np.all(np.isfinite(e_star))):
+                return SolveResult("error", None, math.inf, time.perf_counter() - t0, 0.0, detail="non-finite input")
+            big_s, big_u = self.model.frame(s)
+            x0 = (big_s @ e_hat) / self.N                                # canonical, normalised
+            b = self.b
+            b[:] = self.b0
+            for idx, st, _ in self._slots_x:
+                b[idx] = _SQRT2 * x0[st]
+            if self._d2_rows:
+                r_i, r_iii = definition2_bounds(e_star, tau_rem, self.cfg, self.sets)
+                if np.any(r_i <= 0.0) or np.any(r_iii <= 0.0):
+                    return SolveResult("infeasible", None, math.inf, time.perf_counter() - t0, 0.0,
+                                       detail="Definition 2 impossible: |C e*| >= eta c")
+                for idx, i, kind in self._d2_rows:
+                    b[idx] = (r_i[i] if kind == "i" else r_iii[i]) ** 2
+            st_ = self.settings
+            st_.time_limit = float(time_limit_s if time_limit_s is not None else self.cfg.solver.time_limit_s)
+            solver = self._clarabel.DefaultSolver(self.P, self.q, self.A, b, self.cones, st_)
+            sol = solver.solve()
+        except Exception as err:  # noqa: BLE001
+            return SolveResult("error", None, math.inf, time.perf_counter() - t0, 0.0, detail=repr(err))
+        status = str(sol.status)
+        solver_time = float(sol.solve_time)
+        z = np.asarray(sol.x)
+        if status in ("PrimalInfeasible", "DualInfeasible", "AlmostPrimalInfeasible", "AlmostDualInfeasible"):
+            return SolveResult("infeasible", None, math.inf, time.perf_counter() - t0, solver_time,
+                               int(sol.iterations), status)
+        if status == "MaxTime":
+            return SolveResult("timeout", None, math.inf, time.perf_counter() - t0, solver_time,
+                               int(sol.iterations), status)
+        if status not in ("Solved", "AlmostSolved") or not np.all(np.isfinite(z)):
+            return SolveResult("numerical", None, math.inf, time.perf_counter() - t0, solver_time,
+                               int(sol.iterations), status)
+        q0 = np.zeros((STATE_DIM, STATE_DIM))
+        r0 = np.zeros((ACTION_DIM, STATE_DIM))
+        t0m = np.zeros((ACTION_DIM, ACTION_DIM))
+        for bi, ch in enumerate(self.channels):
+            v = self._var[bi]
+            idx = list(ch.states)
+            q0[np.ix_(idx, idx)] = _Svec(len(idx)).mat(z[v["q"]])
+            r0[ch.action, idx] = z[v["r"]]
+            t0m[ch.action, ch.action] = z[v["t"]][0]
+        Q0 = self.N[:, None] * q0 * self.N[None, :]
+        R0 = self.M[:, None] * r0 * self.N[None, :]
+        T0 = self.M[:, None] * t0m * self.M[None, :]
+        Q = big_s.T @ Q0 @ big_s
+        R = big_u.T @ R0 @ big_s
+        Tm = big_u.T @ T0 @ big_u
+        beta = float(z[self.ib])
+        gain = Gain(Q=Q, R=R, T=Tm, s=s.copy(), tick=tick, beta=beta)
+        return SolveResult("solved", gain, beta, time.perf_counter() - t0, solver_time, int(sol.iterations), status)

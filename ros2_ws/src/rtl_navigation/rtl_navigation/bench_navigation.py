@@ -132,7 +132,8 @@ def bench_navigation(seed: int = 0, n_plans: int = 60, n_estimator: int = 500) -
 def run(report: Callable[[str, str, str], None]) -> dict[str, Any]:
     """``bench/run.py`` section: one row per number."""
     r = bench_navigation()
-    report("nav: cost map + plan per re-plan p50 / p99", f"{r['costmap_plan_ms_p50']:.1f} / {r['costmap_plan_ms_p99']:.1f} ms",
+    report("nav: cost map + plan per re-plan p50 / p99",
+           f"{r['costmap_plan_ms_p50']:.1f} / {r['costmap_plan_ms_p99']:.1f} ms",
            f"target <= 30 ms ({r['grid_cells']} cells; FMM {r['costmap_ms_p50']:.1f} + plan {r['plan_ms_p50']:.2f} ms)")
     report("nav: map update per cloud mean / p99", f"{r['map_update_ms_mean']:.2f} / {r['map_update_ms_p99']:.2f} ms",
            f"cloud to world {r['cloud_ms_mean']:.2f} ms, {r['cloud_points']} points")

@@ -162,7 +162,8 @@ class BevMap:
         if pts.ndim != 2 or pts.shape[1] != 3 or len(pts) == 0:
             return self._reject("empty", f"cloud not fused: no points (shape {pts.shape})")
         if not (math.isfinite(stamp) and math.isfinite(now)) or now - stamp > c.max_age_s:
-            return self._reject("stale", f"cloud not fused: {now - stamp:.3f} s old > max_age_s {c.max_age_s}", len(pts))
+            return self._reject("stale", f"cloud not fused: {now - stamp:.3f} s old > max_age_s {c.max_age_s}",
+                                len(pts))
         if stamp - now > c.future_tolerance_s:
             return self._reject("future", f"cloud not fused: stamped {stamp - now:.3f} s in the future", len(pts))
         finite = np.isfinite(pts).all(axis=1)
@@ -188,7 +189,8 @@ class BevMap:
         self.counts["ok"] = self.counts.get("ok", 0) + 1
         n_bad = int(len(pts) - finite.sum())
         note = f" ({n_bad} non-finite dropped)" if n_bad else ""
-        return MapUpdate(True, "ok", f"fused {int(inside.sum())} of {len(pts)} points{note}", len(pts), int(inside.sum()))
+        n_used = int(inside.sum())
+        return MapUpdate(True, "ok", f"fused {n_used} of {len(pts)} points{note}", len(pts), n_used)
 
     # -- occupancy --------------------------------------------------------------------------
     def _layers(self) -> dict[str, np.ndarray]:

@@ -140,7 +140,8 @@ class CostMapBuilder:
         gr = int(math.floor((gy - grid.origin[1]) / res))
         goal_ok = True
         if not (0 <= gr < ny and 0 <= gc < nx):
-            status, reason, goal_ok = "goal_outside_map", f"goal ({gx:.2f}, {gy:.2f}) outside the map: unreachable", False
+            status, goal_ok = "goal_outside_map", False
+            reason = f"goal ({gx:.2f}, {gy:.2f}) outside the map: unreachable"
         elif blocked[gr, gc]:
             k = int(math.ceil(c.goal_snap_radius / res))
             r0, r1, c0, c1 = max(gr - k, 0), min(gr + k + 1, ny), max(gc - k, 0), min(gc + k + 1, nx)
@@ -174,7 +175,8 @@ class CostMapBuilder:
                 distance = np.ma.filled(np.ma.maximum(dist, 0.0).astype(np.float64), np.inf)
                 distance[blocked] = np.inf
             except ValueError as err:   # no front to march from (e.g. the goal cell walled in)
-                status, reason = "goal_in_obstacle", f"goal ({gx:.2f}, {gy:.2f}): fast marching failed ({err}): unreachable"
+                status = "goal_in_obstacle"
+                reason = f"goal ({gx:.2f}, {gy:.2f}): fast marching failed ({err}): unreachable"
                 distance = np.full((ny, nx), np.inf)
         else:
             distance = np.full((ny, nx), np.inf)

@@ -21,7 +21,8 @@ class MapConfig:
     x_range: list[float] = spec([-2.0, 15.0], **_XY, doc="window extent along x, m (odom)")
     y_range: list[float] = spec([-4.0, 4.0], **_XY, doc="window extent along y, m (odom)")
     follow_robot: bool = spec(False, doc="rolling window: shift it to keep the robot away from its edges")
-    recenter_margin: float = spec(2.0, ge=0.0, le=100.0, doc="follow_robot: shift when the robot is this close to an edge, m")
+    recenter_margin: float = spec(2.0, ge=0.0, le=100.0,
+                                  doc="follow_robot: shift when the robot is this close to an edge, m")
     body_clearance: float = spec(0.12, gt=0.0, le=2.0,
                                  doc="a cell higher than this above the local ground is an obstacle, m")
     ground_window: float = spec(1.0, gt=0.0, le=10.0,
@@ -48,12 +49,13 @@ class CostMapConfig:
                                 doc="pessimistic: relative speed through unknown cells (0 = impassable)")
     proximity_weight: float = spec(1.0, ge=0.0, le=100.0, doc="cost added at an obstacle's edge, m-equivalent")
     proximity_radius: float = spec(0.5, gt=0.0, le=10.0, doc="obstacle term fades to 0 at this distance, m")
-    obstacle_cost: float = spec(100.0, gt=0.0, le=1e6, doc="added above the largest distance for occupied/unreachable cells")
+    obstacle_cost: float = spec(100.0, gt=0.0, le=1e6,
+                                doc="added above the largest distance for occupied/unreachable cells")
     goal_radius: float = spec(0.1, gt=0.0, le=5.0, doc="the front starts on a circle of this radius, m")
     goal_snap_radius: float = spec(0.5, ge=0.0, le=10.0,
                                    doc="a goal inside an obstacle moves to the nearest free cell within this, m")
     robot_snap_radius: float = spec(0.5, ge=0.0, le=10.0,
-                                    doc="a robot inside an inflated obstacle is reachable if a reachable cell is this close, m")
+                                    doc="a robot in an inflated obstacle is reachable if a reachable cell is this close, m")
 
 
 @dataclass

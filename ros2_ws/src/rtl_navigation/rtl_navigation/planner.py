@@ -70,7 +70,8 @@ class PlanResult:
         return self.vx > 0.0
 
 
-def hermite(p0: np.ndarray, m0: np.ndarray, p1: np.ndarray, m1: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def hermite(p0: np.ndarray, m0: np.ndarray, p1: np.ndarray, m1: np.ndarray,
+            t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Cubic Hermite points and derivatives. Inputs (..., 2), ``t`` (T,) -> (..., T, 2) each."""
     t = t[:, None]
     t2, t3 = t * t, t * t * t
@@ -139,7 +140,8 @@ class SplinePlanner:
         self.last_stamp = stamp
         return min(max(dt, 0.0), 1.0)
 
-    def stop(self, stamp: float, status: str, reason: str, pose: tuple[float, float, float] | None = None) -> PlanResult:
+    def stop(self, stamp: float, status: str, reason: str,
+             pose: tuple[float, float, float] | None = None) -> PlanResult:
         """vx = 0 at once; wz ramps to 0 at the rate limit."""
         wz = self.limiter.step(0.0, self._dt(stamp))
         path = np.array([pose], dtype=float) if pose is not None else np.zeros((0, 3))

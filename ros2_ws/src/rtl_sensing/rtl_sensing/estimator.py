@@ -214,7 +214,8 @@ class EstimatorCounters:
 
 class StateEstimator:
     """Kalman filter of REFERENCE §7. Call :meth:`predict` per IMU sample and :meth:`correct` per
-    joint-state sample (any interleaving; both take sim-time stamps, s)."""
+    joint-state sample (any interleaving; both take sim-time stamps, s); :meth:`update_measurement`
+    is the correction with a ready (v_world, h) measurement. :meth:`estimate` gives the output."""
 
     def __init__(self, cfg: EstimatorConfig | None = None, robot: Any = None,
                  kinematics: LegKinematics | None = None) -> None:
@@ -312,13 +313,19 @@ class StateEstimator:
         if int(stance.sum()) < self.cfg.min_stance_legs:
             return None
         dq3 = np.asarray(dq, dtype=float).reshape(4, 3)
-        v_rel = np.einsum("lij,lj->li", jac, dq3) + np.cross(self.gyro, feet)   # foot vel. rel. to base, body
-        v_legs = -(v_rel @ self.rot.T)                                          # base vel., world, per leg
-        h_legs = -(feet @ self.rot.T)[:, 2] + self.kin.foot_radius
+        wx, wy, wz = self.gyro
+        fx, fy, fz = feet[:, 0], feet[:, 1], feet[:, 2]
+        w_cross_p = np.stack([wy * fz - wz * fy, wz * fx - wx * fz, wx * fy - wy * fx], axis=1)
+        v_rel = (jac @ dq3[:, :, None])[:, :, 0] + w_cross_p        # foot velocity rel. to the base, body
+        v_legs = -(v_rel @ self.rot.T)                              # base velocity, world, per leg
+        h_legs = self.kin.foot_radius - feet @ self.rot[2]          # -(R p)_z + r
         idx = np.flatnonzero(stance)
         if idx.size >= 3:
-            med = np.median(v_legs[idx], axis=0)
-            good = np.linalg.norm(v_legs[idx] - med, axis=1) <= self.cfg.leg_outlier_mps
+            srt = np.sort(v_legs[idx], axis=0)
+            mid = idx.size // 2
+            med = srt[mid] if idx.size % 2 else 0.5 * (srt[mid - 1] + srt[mid])
+            dev = v_legs[idx] - med
+            good = np.sqrt((dev * dev).sum(axis=1)) <= self.cfg.leg_outlier_mps
             self.counters.legs_dropped += int(idx.size - good.sum())
             idx = idx[good]
             if idx.size < self.cfg.min_stance_legs:

@@ -76,6 +76,8 @@ class Simulator:
         self._vadr = np.array([m.jnt_dofadr[j] for j in jids])
         self._act = np.array([m.actuator(name).id for name in JOINT_NAMES])
         self._base = m.body("base").id
+        self._acc_adr = slice(m.sensor("imu_acc").adr[0], m.sensor("imu_acc").adr[0] + 3)
+        self._gyro_adr = slice(m.sensor("imu_gyro").adr[0], m.sensor("imu_gyro").adr[0] + 3)
         self._foot_geoms = np.array([m.geom(name).id for name in FOOT_GEOMS])
         self._robot_bodies = self._subtree(self._base)
         obstacle_names = {o.name for o in self.world.obstacles}
@@ -125,6 +127,8 @@ class Simulator:
         mujoco.mj_forward(self.model, self.data)
         self.motor.reset()
         self.physics_steps = 0
+        self._imu_sum = np.zeros(6)  # accelerometer and gyro summed since the last IMU sample
+        self._imu_n = 0
         rng = np.random.default_rng([self.seed, 1])
         self._noise = np.random.default_rng([self.seed, 2])
         n = self.cfg.imu
@@ -162,6 +166,9 @@ class Simulator:
             d.xfrc_applied[self._base, :3] = self._push_force(d.time)
             mujoco.mj_step(self.model, d)
             self.physics_steps += 1
+            self._imu_sum[:3] += d.sensordata[self._acc_adr]
+            self._imu_sum[3:] += d.sensordata[self._gyro_adr]
+            self._imu_n += 1
 
     def _push_force(self, t: float) -> np.ndarray:
         for push in self.world.pushes:
@@ -180,10 +187,17 @@ class Simulator:
         return d.qpos[self._qadr].copy(), d.qvel[self._vadr].copy(), d.ctrl[self._act].copy()
 
     def imu(self) -> ImuReading:
-        """Noisy IMU sample (seeded white noise + per-episode bias)."""
+        """Noisy IMU sample: specific force and rate averaged over the physics steps since the last
+        sample (the anti-aliasing of a real IMU), plus seeded white noise and a per-episode bias."""
         d, n, rng = self.data, self.cfg.imu, self._noise
-        gyro = d.sensor("imu_gyro").data + self._gyro_bias + rng.normal(0.0, n.gyro_noise_std, 3)
-        acc = d.sensor("imu_acc").data + self._acc_bias + rng.normal(0.0, n.acc_noise_std, 3)
+        if self._imu_n:
+            mean = self._imu_sum / self._imu_n
+        else:
+            mean = np.concatenate((d.sensordata[self._acc_adr], d.sensordata[self._gyro_adr]))
+        self._imu_sum[:] = 0.0
+        self._imu_n = 0
+        gyro = mean[3:] + self._gyro_bias + rng.normal(0.0, n.gyro_noise_std, 3)
+        acc = mean[:3] + self._acc_bias + rng.normal(0.0, n.acc_noise_std, 3)
         quat = d.sensor("imu_quat").data.copy()
         if n.orientation_noise_std > 0:
             dq = np.concatenate(([1.0], 0.5 * rng.normal(0.0, n.orientation_noise_std, 3)))

@@ -28,18 +28,22 @@ gait:                         # trot (REFERENCE §5) + contact-state correction 
   duty: 0.5                   # stance fraction
   phase_offsets: [0.0, 0.5, 0.5, 0.0]   # FR, FL, RR, RL
   early_touchdown_progress: 0.55        # contact after this swing fraction ends the swing
+  liftoff_min_support: 2      # delay a lift-off while fewer other feet stand (0: never delay)
+  liftoff_max_delay: 0.3      # ... by at most this fraction of the swing
   late_touchdown: true        # stance foot without contact: unloaded, keeps reaching down (false: pure schedule)
 
 swing:
   apex_height: 0.08           # m (0.05-0.10 walked in the prototype; reference 0.13)
+  xy_fraction: 0.8            # swing progress at which xy reaches the foothold (then straight down)
   raibert_gain: 1.0           # x v T_stance / 2
   velocity_feedback: 0.03     # s, k in + k (v - v_d)
   clip_x: 0.15                # m, foothold offset limit along x
   clip_y: 0.08                # m, along y
   foot_offset_y: 0.0          # m, outward shift of the nominal foothold (under the thigh joint)
+  ground_from_feet: true      # foothold z from a plane through the feet's contact points (false: base z - h)
   touchdown_depth: 0.01       # m, aim this far below the estimated ground
-  late_reach_speed: 0.3       # m/s, late touchdown: reach down this fast
-  late_reach_max: 0.06        # m, ... at most this far below the plan
+  late_reach_speed: 0.3       # m/s, late touchdown / lost contact: reach down this fast
+  late_reach_max: 0.06        # m, ... at most this far below the plan / last contact
   lookahead: 0.5              # PD target at t + lookahead * control_period
   kp: 30.0                    # N m/rad
   kd: 1.0                     # N m s/rad (kd 3 fell in the prototype)
@@ -58,6 +62,9 @@ stance:
   regularization: 1.0e-4      # reg ||f||^2
   kd: 0.0                     # N m s/rad on stance joints
   gravity_compensation: true  # add leg gravity torques (legs are 8.3 of 15.2 kg)
+  joint_damping_compensation: 1.0   # add this share of joint damping x dq (go2.yaml joint.damping)
+  joint_friction_compensation: 1.0  # add this share of the joint friction loss (go2.yaml joint.frictionloss)
+  friction_velocity: 0.2      # rad/s, friction compensation = loss tanh(dq / this)
   eps_abs: 1.0e-4             # OSQP
   eps_rel: 1.0e-4
   max_iter: 400
