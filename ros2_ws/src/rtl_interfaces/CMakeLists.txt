@@ -13,6 +13,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/CoordinatorStatus.msg"
   "msg/Transition.msg"
   "msg/SimStatus.msg"
+  "msg/NavStatus.msg"
   "srv/ResetSim.srv"
   "srv/StepSim.srv"
   DEPENDENCIES std_msgs geometry_msgs

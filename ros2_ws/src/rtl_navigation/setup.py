@@ -16,5 +16,5 @@ setup(
         (f"share/{PACKAGE}", ["package.xml"]),
     ],
     zip_safe=False,
-    entry_points={"console_scripts": []},
+    entry_points={"console_scripts": ["navigation = rtl_navigation.navigation_node:main"]},
 )

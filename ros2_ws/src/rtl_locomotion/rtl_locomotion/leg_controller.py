@@ -4,16 +4,23 @@ Per tick (50 Hz):
 
 1. Action check: a finite (6,) array inside A is used as given ("given"); anything else (NaN,
    inf, wrong shape, outside A) is replaced by the model acceleration ("model") and reported;
-   an invalid action is never executed.
+   an invalid action is never executed (if even the model acceleration is not finite, e.g.
+   from a NaN state, the zero acceleration is used: "zero").
 2. Kinematic copy (kinematics.py) from the measured joint angles and estimated orientation:
    foot positions, foot Jacobians, CoM offset, leg gravity torques.
-3. Gait (gait.py) with contact-state correction: which feet are loaded.
-4. Stance feet: forces from the QP (stance_qp.py; or the closed form, ``stance.solver: lsq``);
-   ``tau_ff = -J' f + g_leg`` with kp = 0 and kd = ``stance.kd``.
-5. Swing feet (SWING and LATE): Raibert foothold, swing trajectory, IK (swing.py); joint PD
+3. Gait (gait.py) with contact-state correction: which feet are loaded (STANCE, EARLY, HOLD,
+   LOST) and which swing (SWING, LATE).
+4. Loaded feet: forces f from the QP (stance_qp.py; or the closed form, ``stance.solver: lsq``);
+   ``tau_ff = -J' f + g_leg + joint damping/friction compensation``, kp = 0, kd = ``stance.kd``;
+   a LOST foot (loaded, contact lost) also gets the swing PD towards its last contact point.
+5. Swing feet (SWING, LATE): Raibert foothold, swing trajectory, IK (swing.py); joint PD
    (kp, kd from ``swing``) to q, dq targets, ``tau_ff = g_leg``.
 6. Limits: tau_ff clipped to the torque limits, q targets to the joint ranges, dq targets to the
-   joint speed limits.
+   joint speed limits. If anything came out non-finite (a NaN state or joint reading), the
+   command is a joint hold of the measured pose with the swing gains instead ("safe_hold").
+
+Sign conventions: f is the ground-reaction force on the foot in world axes; J = d(foot
+position, world axes)/dq; the joints push the ground with -f, hence tau = -J' f.
 """
 from __future__ import annotations
 
@@ -27,9 +34,10 @@ from rtl_locomotion.kinematics import KinematicModel
 from rtl_locomotion.locomotion_config import LocomotionConfig
 from rtl_locomotion.model_accel import in_action_set, is_valid_action, model_accel
 from rtl_locomotion.stance_lsq import StanceLSQ
-from rtl_locomotion.stance_qp import StanceQP, StanceResult
+from rtl_locomotion.stance_qp import StanceQP
 from rtl_locomotion.state import RobotState, desired_state, rot_z, tracking_error
 from rtl_locomotion.swing import GroundPlane, LegGeometry, SwingPlanner
+from rtl_locomotion.wrench import StanceResult
 from rtl_sim_bridge.go2_model import JOINT_NAMES, Go2Config
 
 
@@ -65,12 +73,19 @@ class LegController:
         return model_accel(e, self.cfg.model_accel, self.cfg.action_set)
 
     def check_action(self, action: Any) -> str:
-        """"" if the action may be executed, else why not."""
+        """Empty if the action may be executed, else the reason it may not."""
         if not is_valid_action(action):
             return "invalid (non-finite or not shape (6,))"
         if not in_action_set(action, self.cfg.action_set):
             return "outside the action set A"
         return ""
+
+    def hold_targets(self, q: np.ndarray) -> JointTargets:
+        """Joint hold of the measured pose (stand pose where q is not finite), swing gains."""
+        q = np.where(np.isfinite(q), q, np.asarray(self.robot_cfg.stand_pose, dtype=float))
+        n = len(self.names)
+        return JointTargets(self.names, np.clip(q, self.geom.q_min, self.geom.q_max), np.zeros(n),
+                            np.full(n, self.cfg.swing.kp), np.full(n, self.cfg.swing.kd), np.zeros(n))
 
     # -- the tick -------------------------------------------------------------------------
     def step(self, t: float, state: RobotState, q: np.ndarray, dq: np.ndarray, contacts: np.ndarray,
@@ -87,6 +102,8 @@ class LegController:
         if reason:
             a = self.model_action(state, vx_ref, wz_ref)
             used = "model"
+            if not is_valid_action(a):
+                a, used = np.zeros(6), "zero"
         else:
             a = np.asarray(action, dtype=float).copy()
             used = "given"
@@ -156,7 +173,11 @@ class LegController:
         q_des = np.clip(q_des, self.geom.q_min, self.geom.q_max)
         dq_des = np.clip(dq_des, -self.speed_limits, self.speed_limits)
         tau = np.clip(tau, -self.torque_limits, self.torque_limits)
-        targets = JointTargets(self.names, q_des, dq_des, kp, kd, tau)
+        safe_hold = not all(np.all(np.isfinite(x)) for x in (q_des, dq_des, tau))
+        if safe_hold:
+            targets = self.hold_targets(q)
+        else:
+            targets = JointTargets(self.names, q_des, dq_des, kp, kd, tau)
         diag: dict[str, Any] = {
             "qp_status": res.status,
             "qp_fallback": res.fallback,
@@ -169,5 +190,6 @@ class LegController:
             "forces": res.forces,
             "action_used": used,
             "action_rejected": reason,
+            "safe_hold": safe_hold,
         }
         return targets, diag

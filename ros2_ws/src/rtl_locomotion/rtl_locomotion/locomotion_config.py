@@ -110,7 +110,7 @@ class StanceConfig:
     fz_max: float = spec(130.0, gt=0.0, le=500.0, doc="N")
     wrench_weights: list[float] = spec([1.0, 1.0, 1.0, 50.0, 50.0, 50.0], gt=0.0, le=1e4, **_V6,
                                        doc="diagonal of W in ||W (A f - b)||^2 (fx fy fz tx ty tz)")
-    regularization: float = spec(1e-4, ge=0.0, le=10.0, doc="reg in + reg ||f||^2, 1/N^2 scale")
+    regularization: float = spec(1e-2, ge=0.0, le=10.0, doc="reg in + reg ||f||^2, 1/N^2 scale")
     kd: float = spec(0.0, ge=0.0, le=10.0, doc="joint damping on stance legs, N m s/rad")
     gravity_compensation: bool = spec(True, doc="add leg gravity torques to stance legs")
     joint_damping_compensation: float = spec(1.0, ge=0.0, le=1.0,

@@ -16,7 +16,7 @@ import time
 import numpy as np
 
 from rtl_locomotion.locomotion_config import BodyConfig, StanceConfig
-from rtl_locomotion.stance_qp import N_FEET, RigidBody, StanceResult, project_forces, wrench_matrix
+from rtl_locomotion.wrench import N_FEET, RigidBody, StanceResult, project_forces, wrench_matrix
 
 
 def lsq_forces(amat: np.ndarray, b: np.ndarray, weights_sq: np.ndarray, reg: float, loaded: np.ndarray,

@@ -25,86 +25,22 @@ of 12 bound rows + 16 pyramid rows); each tick updates ``Px``, ``q``, ``l``, ``u
 solves warm-started. OSQP is accurate to its tolerances; the solution is then projected exactly
 onto the constraints (fz clipped to its bounds, fx, fy to the pyramid, unloaded feet zeroed),
 so every returned force satisfies the constraints to machine precision. If OSQP does not report
-``solved`` the closed-form fallback (stance_lsq.py) is used and reported.
+``solved`` (or ``solved inaccurate``) the closed-form fallback (stance_lsq.py) is used and
+reported; ``projection`` in the result says how far the projection moved OSQP's iterate (N).
 """
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
 
 import numpy as np
 import osqp
 import scipy.sparse as sp
 
 from rtl_locomotion.locomotion_config import BodyConfig, StanceConfig
+from rtl_locomotion.stance_lsq import lsq_forces
+from rtl_locomotion.wrench import N_FEET, N_VAR, RigidBody, StanceResult, project_forces, wrench_matrix
 
-N_FEET = 4
-N_VAR = 12
-_OK = ("solved",)
-
-
-@dataclass
-class StanceResult:
-    """Output of one force distribution."""
-
-    forces: np.ndarray          # (4, 3) ground-reaction forces, world frame, N
-    status: str                 # solver status ("solved", "no_stance", "lsq", ...)
-    solve_time: float           # wall time of update + solve (s)
-    a_desired: np.ndarray       # (6,) the acceleration asked for (action frame)
-    a_achieved: np.ndarray      # (6,) the acceleration A f realises (action frame)
-    wrench_desired: np.ndarray  # (6,) b, world
-    wrench_achieved: np.ndarray  # (6,) A f, world
-    fallback: bool = False      # True if the QP failed and the closed form was used
-    iterations: int = 0
-
-
-def skew(v: np.ndarray) -> np.ndarray:
-    """[v]x such that [v]x u = v x u."""
-    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
-
-
-def wrench_matrix(r: np.ndarray) -> np.ndarray:
-    """A (6, 12) mapping stacked foot forces to net force and moment about the CoM."""
-    a = np.zeros((6, N_VAR))
-    for i in range(N_FEET):
-        a[0:3, 3 * i:3 * i + 3] = np.eye(3)
-        a[3:6, 3 * i:3 * i + 3] = skew(r[i])
-    return a
-
-
-class RigidBody:
-    """Single-rigid-body mapping between accelerations and CoM wrenches."""
-
-    def __init__(self, body: BodyConfig) -> None:
-        self.mass = body.mass
-        self.gravity = body.gravity
-        self.inertia = np.asarray(body.inertia, dtype=float).reshape(3, 3)
-        self._gvec = np.array([0.0, 0.0, body.gravity])
-
-    def desired_wrench(self, a: np.ndarray, r_action: np.ndarray, r_body: np.ndarray) -> np.ndarray:
-        """b (6,) world, for action a (6,) read in the frame ``r_action`` (-> world)."""
-        i_w = r_body @ self.inertia @ r_body.T
-        lin = self.mass * (r_action @ a[:3] + self._gvec)
-        ang = i_w @ (r_action @ a[3:])
-        return np.concatenate((lin, ang))
-
-    def accel_from_wrench(self, w: np.ndarray, r_action: np.ndarray, r_body: np.ndarray) -> np.ndarray:
-        """Inverse of :meth:`desired_wrench`: the acceleration (action frame) a wrench realises."""
-        i_w = r_body @ self.inertia @ r_body.T
-        a_v = r_action.T @ (w[:3] / self.mass - self._gvec)
-        a_w = r_action.T @ np.linalg.solve(i_w, w[3:])
-        return np.concatenate((a_v, a_w))
-
-
-def project_forces(f: np.ndarray, loaded: np.ndarray, mu: float, fz_min: float, fz_max: float) -> np.ndarray:
-    """Exact projection-by-clipping onto the constraint set (returns a new (4, 3) array)."""
-    f = np.array(f, dtype=float).reshape(N_FEET, 3)
-    f[:, 2] = np.clip(f[:, 2], fz_min, fz_max)
-    lim = mu * f[:, 2]
-    f[:, 0] = np.clip(f[:, 0], -lim, lim)
-    f[:, 1] = np.clip(f[:, 1], -lim, lim)
-    f[~np.asarray(loaded, dtype=bool)] = 0.0
-    return f
+_OK = ("solved", "solved inaccurate")   # OSQP statuses whose iterate is used (then projected)
 
 
 class StanceQP:
@@ -135,7 +71,7 @@ class StanceQP:
         self.solver = osqp.OSQP()
         self.solver.setup(p0, np.zeros(N_VAR), self._a_cons, self._l.copy(), self._u.copy(),
                           eps_abs=cfg.eps_abs, eps_rel=cfg.eps_rel, max_iter=cfg.max_iter, rho=cfg.rho,
-                          polish=cfg.polish, warm_starting=True, verbose=False)
+                          polishing=cfg.polish, warm_starting=True, verbose=False)
 
     def _bounds(self, loaded: np.ndarray) -> None:
         cfg = self.cfg
@@ -157,9 +93,12 @@ class StanceQP:
         loaded = np.asarray(loaded, dtype=bool)
         amat = wrench_matrix(r)
         b = self.body.desired_wrench(a, r_action, r_body)
-        if not loaded.any():
-            f = np.zeros((N_FEET, 3))
-            return self._result(f, amat, b, a, r_action, r_body, "no_stance", time.perf_counter() - t0)
+        finite = bool(np.all(np.isfinite(amat)) and np.all(np.isfinite(b)))
+        if not finite or not loaded.any():
+            # nothing to distribute, or non-finite inputs (kept away from the solver's warm start)
+            status = "invalid_input" if not finite else "no_stance"
+            return self._result(np.zeros((N_FEET, 3)), amat, b, a, r_action, r_body, status,
+                                time.perf_counter() - t0)
         aw = amat * self.weights_sq[:, None]
         hess = amat.T @ aw
         hess[np.diag_indices(N_VAR)] += self.cfg.regularization
@@ -170,13 +109,15 @@ class StanceQP:
         status = str(res.info.status)
         x = res.x
         fallback = status not in _OK or x is None or not np.all(np.isfinite(x))
+        projection = 0.0
         if fallback:
-            from rtl_locomotion.stance_lsq import lsq_forces
             f = lsq_forces(amat, b, self.weights_sq, self.cfg.regularization, loaded, self.cfg)
         else:
             f = project_forces(x, loaded, self.cfg.mu, self.cfg.fz_min, self.cfg.fz_max)
+            projection = float(np.max(np.abs(f.reshape(-1) - x)))
         out = self._result(f, amat, b, a, r_action, r_body, status, time.perf_counter() - t0)
         out.fallback = fallback
+        out.projection = projection
         out.iterations = int(res.info.iter)
         return out
 

@@ -137,16 +137,24 @@ class CertificateCheck:
 
     lmi_ok: bool                      # LMIs 1, 2, 3, 5 (the gain is a verified stabilising patch)
     contained: bool                   # LMI 4 (e^(k) inside the ellipsoid)
-    definition2_ok: bool              # Definition 2 (i), (iii) on the sublevel set through e^(k)
-    certified: bool                   # all of the above
+    nominal_ok: bool                  # Definition 2 (i)-(iii) on the nominal model A(s(k)), B
+    robust_ok: bool                   # Definition 2 (i)-(iii) for every mismatch allowed by Assumption 1
+    certified: bool                   # LMIs + containment + Definition 2 at the configured level
     lambda_min: dict[str, float]      # smallest eigenvalue of each LMI (physical units)
     level: float                      # V(k) = e^' Q^-1 e^
     elapsed_s: float
 
+    @property
+    def theorem1(self) -> bool:
+        """All five LMIs of Theorem 1 hold at this state."""
+        return self.lmi_ok and self.contained
+
     def failed(self) -> list[str]:
         out = [k for k, v in self.lambda_min.items() if not v > 0.0]
-        if not self.definition2_ok:
-            out.append("definition2")
+        if not self.nominal_ok:
+            out.append("definition2_nominal")
+        if not self.robust_ok:
+            out.append("definition2_robust")
         return out
 
 
@@ -173,8 +181,8 @@ def lmi_blocks(Q: np.ndarray, R: np.ndarray, T: np.ndarray, A: np.ndarray, B: np
 
 def definition2_bounds(e_star: np.ndarray, tau_rem: int, cfg: TeacherConfig,
                        sets: TeacherSets) -> tuple[np.ndarray, np.ndarray]:
-    """Row extents ``r_i`` that the certified sublevel set may have (Definition 2 i and iii):
-    ``sqrt(alpha) r <= c - |C e*|`` and ``alpha^(tau/2) r <= eta c - |C e*|`` (may be <= 0: impossible)."""
+    """Row extents ``r_i`` the certified ellipsoid may have for Definition 2 to follow from V's decay:
+    ``sqrt(alpha) r <= c - |C e*|`` (i) and ``alpha^(tau/2) r <= eta c - |C e*|`` (iii) (<= 0: impossible)."""
     ce = np.abs(sets.C @ e_star)
     a = cfg.patch.alpha
     r_i = (sets.c - ce) / math.sqrt(a)
@@ -182,38 +190,83 @@ def definition2_bounds(e_star: np.ndarray, tau_rem: int, cfg: TeacherConfig,
     return r_i, r_iii
 
 
+def definition2(F: np.ndarray, Q: np.ndarray, A: np.ndarray, B: np.ndarray, e_hat: np.ndarray,
+                e_star: np.ndarray, tau: int, cfg: TeacherConfig, sets: TeacherSets) -> tuple[bool, bool]:
+    """Definition 2 over ``tau`` steps from ``e^(k)``: (nominal, robust).
+
+    *nominal*: the closed loop ``x+ = (A + B F) x`` from ``e^(k)``: ``e* + x_j`` in S for ``j = 1..tau``,
+    ``F x_j`` in A for ``j = 0..tau-1``, ``e* + x_tau`` in L.
+    *robust*: the same for every trajectory the mismatch of Assumption 1 allows
+    (``|h(x)|_P <= sqrt(kappa) |x|_P``): each step lies in the nominal point plus a P-ball of radius
+    ``delta_j`` (``delta_{j+1} = rho delta_j + sqrt(kappa) |x_j|_P``, ``rho = |A + B F|_P``) and in the
+    sublevel set ``V <= alpha^j V(k)`` that LMI 5 guarantees; rows are bounded by the smaller of the two.
+    Actions stay in A over the whole certified ellipsoid by LMIs 1 and 3 (checked there).
+    """
+    acl = A + B @ F
+    ce = sets.C @ e_star
+    q_rows = np.maximum(np.einsum("ij,jk,ik->i", sets.C, Q, sets.C), 0.0)
+    sq_rows = np.sqrt(q_rows)
+    g = np.linalg.cholesky(0.5 * (Q + Q.T))                      # Q = G G', |x|_P = |G^-1 x|
+    rho = float(np.linalg.norm(np.linalg.solve(g, acl @ g), 2))
+    v0 = float(np.sum(np.linalg.solve(g, e_hat) ** 2))
+    sk = math.sqrt(cfg.patch.kappa)
+    a = cfg.patch.alpha
+    x = np.array(e_hat, dtype=float)
+    delta = 0.0
+    nominal = robust = True
+    for j in range(1, tau + 1):
+        if not sets.in_A(F @ x):
+            nominal = False
+        xp = float(np.linalg.norm(np.linalg.solve(g, x)))
+        delta = rho * delta + sk * min(xp + delta, math.sqrt(a ** (j - 1) * v0))
+        x = acl @ x
+        row = np.abs(ce + sets.C @ x)
+        lyap = np.abs(ce) + math.sqrt(a ** j * v0) * sq_rows
+        worst = np.minimum(row + delta * sq_rows, lyap)
+        bound = sets.eta * sets.c if j == tau else sets.c
+        if np.any(row > bound):
+            nominal = False
+        if np.any(worst > bound):
+            robust = False
+        if not (nominal or robust):
+            break
+    return nominal, robust
+
+
 def check_certificate(gain: Gain, A: np.ndarray, B: np.ndarray, e: np.ndarray, e_star: np.ndarray, tau_rem: int,
                       cfg: TeacherConfig, sets: TeacherSets) -> CertificateCheck:
     """Check every LMI of Theorem 1 at the actual ``A`` (smallest eigenvalue > 0), the containment
-    of ``e^ = e - e*`` and Definition 2 (i), (iii) over the ``tau_rem`` steps left."""
+    of ``e^ = e - e*`` and Definition 2 over the ``tau_rem`` steps left (see :func:`definition2`).
+    ``certified`` follows ``cfg.lmi.certify``: ``theorem1`` (the five LMIs), ``nominal`` or ``robust``
+    (the five LMIs and Definition 2 on the nominal model, or under Assumption 1)."""
     t0 = time.perf_counter()
     lam: dict[str, float] = {}
     e_hat = np.asarray(e, dtype=float) - np.asarray(e_star, dtype=float)
+    fail = CertificateCheck(False, False, False, False, False, lam, math.inf, 0.0)
     try:
         if not (np.all(np.isfinite(gain.Q)) and np.all(np.isfinite(gain.R)) and np.all(np.isfinite(gain.T))
-                and np.all(np.isfinite(e_hat))):
-            raise ValueError("non-finite")
+                and np.all(np.isfinite(e_hat)) and np.all(np.isfinite(A))):
+            fail.elapsed_s = time.perf_counter() - t0
+            return fail
         blocks = lmi_blocks(gain.Q, gain.R, gain.T, A, B, e_hat, cfg, sets)
         tol = cfg.lmi.check_tolerance
         for name, m in blocks.items():
             lmin = _lambda_min(m)
-            scale = max(1.0, float(np.max(np.abs(m))) * m.shape[0])
+            scale = max(1.0, float(np.linalg.norm(m, 2)))
             lam[name] = lmin if lmin > tol * scale else min(lmin, 0.0)
         lmi_ok = all(lam[k] > 0.0 for k in ("schur", "patch_box", "action_box", "decrease"))
-        # Level of the state (exact), then Definition 2 on its sublevel set.
         level = float(e_hat @ np.linalg.solve(gain.Q, e_hat))
         contained = lam["containment"] > 0.0 and level < 1.0
-        d2 = True
-        if cfg.lmi.definition2_rows:
-            q_rows = np.einsum("ij,jk,ik->i", sets.C, gain.Q, sets.C)
-            ext = np.sqrt(max(level, 0.0) * np.maximum(q_rows, 0.0))
-            ce = np.abs(sets.C @ e_star)
-            a = cfg.patch.alpha
-            d2 = bool(np.all(ce + math.sqrt(a) * ext <= sets.c)
-                      and np.all(ce + a ** (0.5 * max(tau_rem, 0)) * ext <= sets.eta * sets.c))
+        nominal = robust = False
+        if lmi_ok:
+            nominal, robust = definition2(gain.F, gain.Q, A, B, e_hat, e_star, tau_rem, cfg, sets)
     except (np.linalg.LinAlgError, ValueError, FloatingPointError):
-        return CertificateCheck(False, False, False, False, lam, math.inf, time.perf_counter() - t0)
-    return CertificateCheck(lmi_ok, contained, d2, lmi_ok and contained and d2, lam, level, time.perf_counter() - t0)
+        fail.elapsed_s = time.perf_counter() - t0
+        return fail
+    mode = cfg.lmi.certify
+    d2 = True if mode == "theorem1" else (nominal if mode == "nominal" else robust)
+    return CertificateCheck(lmi_ok, contained, nominal, robust, lmi_ok and contained and d2, lam, level,
+                            time.perf_counter() - t0)
 
 
 @dataclass

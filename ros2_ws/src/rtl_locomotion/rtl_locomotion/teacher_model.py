@@ -279,7 +279,9 @@ class LmiConfig:
 
     containment: str = spec("schur", choices=("schur", "paper"),
                             doc="LMI 4: 'schur' [[1, e^'], [e^, Q]] >= 0 (exact); 'paper' Q - n diag^2(e^) > 0")
-    definition2_rows: bool = spec(True, doc="also require Definition 2 (i) and (iii) on the certified ellipsoid")
+    certify: str = spec("robust", choices=("theorem1", "nominal", "robust"),
+                        doc="certified = the five LMIs, plus Definition 2 on the nominal model or under Assumption 1")
+    definition2_rows: bool = spec(False, doc="add Definition 2 (i), (iii) as rows on the ellipsoid to the solve")
     margin: float = spec(1e-6, ge=0.0, le=1e-2, doc="strictness: each LMI >= margin I (normalised units)")
     containment_margin: float = spec(1e-3, ge=0.0, lt=0.5, doc="certified only if e^' P e^ <= 1 - this")
     regularization: float = spec(1e-4, ge=0.0, le=1.0,

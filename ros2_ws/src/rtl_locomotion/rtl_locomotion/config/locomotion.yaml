@@ -59,7 +59,7 @@ stance:
   fz_min: 10.0                # N
   fz_max: 130.0               # N
   wrench_weights: [1.0, 1.0, 1.0, 50.0, 50.0, 50.0]   # diagonal of W (fx fy fz tx ty tz); angular >= 50
-  regularization: 1.0e-4      # reg ||f||^2
+  regularization: 1.0e-2      # reg ||f||^2 (also conditions the QP: A'W'WA has rank 6)
   kd: 0.0                     # N m s/rad on stance joints
   gravity_compensation: true  # add leg gravity torques (legs are 8.3 of 15.2 kg)
   joint_damping_compensation: 1.0   # add this share of joint damping x dq (go2.yaml joint.damping)

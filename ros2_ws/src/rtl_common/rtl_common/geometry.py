@@ -1,0 +1,36 @@
+"""Rotations (ROS-free): quaternions are (w, x, y, z), body -> world; Euler angles ZYX (roll, pitch, yaw)."""
+from __future__ import annotations
+
+import math
+from typing import Sequence
+
+import numpy as np
+
+
+def quat_to_matrix(q: Sequence[float]) -> np.ndarray:
+    """Rotation matrix (3, 3) of a unit quaternion (w, x, y, z)."""
+    w, x, y, z = (float(v) for v in q)
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+
+
+def quat_to_rpy(q: Sequence[float]) -> np.ndarray:
+    """(roll, pitch, yaw) in rad of a unit quaternion (w, x, y, z), ZYX convention."""
+    w, x, y, z = (float(v) for v in q)
+    roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+    pitch = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
+    yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    return np.array([roll, pitch, yaw])
+
+
+def rot_z(yaw: float) -> np.ndarray:
+    """Rotation about z by ``yaw`` (rad)."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def wrap_angle(a: float) -> float:
+    """``a`` wrapped to (-pi, pi]."""
+    w = math.atan2(math.sin(a), math.cos(a))
+    return math.pi if w == -math.pi else w

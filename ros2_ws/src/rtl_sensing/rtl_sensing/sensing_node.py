@@ -1,0 +1,124 @@
+"""Sensing node: the state estimator and the point cloud in the world frame.
+
+Subscribes `/imu` (prediction), `/joint_states` + `/foot_contacts` (gathered by stamp: the leg
+correction), `/nav/reference` (the desired state), `/camera/points`. Publishes, once per joint
+state (the control rate) and stamped like it, `/state/odom` (nav_msgs/Odometry in `odom`;
+x, y integrated, **z = estimated height above the ground** under the robot; twist in `base_link`)
+and `/state/error` (rtl_interfaces/TrackingError: s, s_d, e = s - s_d); and per cloud
+`/sensing/points_world` (frame `odom`, cropped and voxel-downsampled).
+"""
+from __future__ import annotations
+
+import time
+from typing import Any
+
+from rtl_common.dds import confine
+
+confine()
+
+import numpy as np  # noqa: E402
+from geometry_msgs.msg import TwistStamped  # noqa: E402
+from nav_msgs.msg import Odometry  # noqa: E402
+from rclpy.node import Node  # noqa: E402
+from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
+from sensor_msgs.msg import Imu, JointState, PointCloud2  # noqa: E402
+
+from rtl_common.config import ConfigError  # noqa: E402
+from rtl_common.ros import run_node  # noqa: E402
+from rtl_common.ros_convert import cloud_to_points, odometry, points_to_cloud, seconds_of, stamp_of  # noqa: E402
+from rtl_common.sync import TickGate  # noqa: E402
+from rtl_interfaces.msg import FootContacts, TrackingError  # noqa: E402
+from rtl_sensing.cloud import CloudProcessor, load_cloud_config  # noqa: E402
+from rtl_sensing.estimator import StateEstimator, load_estimator_config  # noqa: E402
+from rtl_sim_bridge.go2_model import JOINT_NAMES  # noqa: E402
+
+QOS = QoSProfile(depth=20, reliability=ReliabilityPolicy.RELIABLE)
+
+
+class SensingNode(Node):
+    def __init__(self) -> None:
+        super().__init__("sensing")
+        est_path = self.declare_parameter("estimator_config", "").value
+        cloud_path = self.declare_parameter("cloud_config", "").value
+        self.vx_ref = float(self.declare_parameter("default_vx", 0.4).value)
+        self.wz_ref = float(self.declare_parameter("default_wz", 0.0).value)
+        self.estimator = StateEstimator(load_estimator_config(est_path or None))
+        self.cloud = CloudProcessor(load_cloud_config(cloud_path or None))
+        self.gate = TickGate(["joints", "contacts"], optional=["reference"])
+        self._last_log = -1e9
+        self.pub_odom = self.create_publisher(Odometry, "/state/odom", QOS)
+        self.pub_error = self.create_publisher(TrackingError, "/state/error", QOS)
+        self.pub_points = self.create_publisher(PointCloud2, "/sensing/points_world", QOS)
+        self.create_subscription(Imu, "/imu", self.on_imu, QOS)
+        self.create_subscription(JointState, "/joint_states", self._gather("joints"), QOS)
+        self.create_subscription(FootContacts, "/foot_contacts", self._gather("contacts"), QOS)
+        self.create_subscription(TwistStamped, "/nav/reference", self._gather("reference"), QOS)
+        self.create_subscription(PointCloud2, "/camera/points", self.on_cloud, QOS)
+
+    def _log_throttled(self, text: str) -> None:
+        now = time.monotonic()
+        if now - self._last_log > 1.0:
+            self._last_log = now
+            self.get_logger().warning(text)
+
+    def on_imu(self, msg: Imu) -> None:
+        o, g, a = msg.orientation, msg.angular_velocity, msg.linear_acceleration
+        if not self.estimator.predict(seconds_of(msg.header.stamp), (o.w, o.x, o.y, o.z), (g.x, g.y, g.z),
+                                      (a.x, a.y, a.z)):
+            self._log_throttled(f"IMU sample skipped: {self.estimator.last_reason}")
+
+    def _gather(self, name: str):
+        def callback(msg: Any) -> None:
+            self.gate.put(name, seconds_of(msg.header.stamp), msg)
+            t = self.gate.ready()
+            if t is not None:
+                self.on_tick(t, self.gate.take(t))
+        return callback
+
+    def on_tick(self, t: float, inputs: dict[str, Any]) -> None:
+        joints: JointState = inputs["joints"]
+        contacts: FootContacts = inputs["contacts"]
+        index = {name: i for i, name in enumerate(joints.name)}
+        try:
+            order = [index[n] for n in JOINT_NAMES]
+        except KeyError as err:
+            self._log_throttled(f"joint state without {err}: correction skipped")
+            return
+        q = np.asarray(joints.position)[order]
+        dq = np.asarray(joints.velocity)[order]
+        if not self.estimator.correct(t, q, dq, list(contacts.in_contact)):
+            self._log_throttled(f"leg correction skipped: {self.estimator.last_reason}")
+        est = self.estimator.estimate()
+        ref = inputs.get("reference")
+        vx, wz = (ref.twist.linear.x, ref.twist.angular.z) if ref is not None else (self.vx_ref, self.wz_ref)
+        e, s_d = est.error(vx, wz)
+        odom = odometry(t, est.position, est.quat_wxyz, est.v_world, est.w_body)
+        cov = np.zeros((6, 6))
+        cov[:3, :3] = est.covariance[:3, :3]
+        odom.twist.covariance = cov.ravel().tolist()
+        self.pub_odom.publish(odom)
+        err = TrackingError(s=est.s.tolist(), s_d=s_d.tolist(), e=e.tolist())
+        err.header.stamp = stamp_of(t)
+        err.header.frame_id = "base_link"
+        self.pub_error.publish(err)
+
+    def on_cloud(self, msg: PointCloud2) -> None:
+        stamp = seconds_of(msg.header.stamp)
+        est = self.estimator.estimate()
+        res = self.cloud.process(cloud_to_points(msg), stamp, est.stamp, est.position, est.quat_wxyz)
+        if not res.ok:
+            self._log_throttled(f"cloud at t={stamp:.2f} rejected ({res.status}): {res.reason}")
+            return
+        self.pub_points.publish(points_to_cloud(res.points, stamp, "odom"))
+
+
+def main(args: list[str] | None = None) -> int:
+    try:
+        return run_node(SensingNode, args)
+    except ConfigError as err:
+        print(f"sensing: bad configuration: {err}")
+        return 2
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
