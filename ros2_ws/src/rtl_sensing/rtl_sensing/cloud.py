@@ -32,7 +32,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from rtl_common.config import load_yaml, spec
-from rtl_sensing.estimator import quat_to_matrix
+from rtl_common.geometry import quat_to_matrix
 
 CONFIG = Path(__file__).with_name("config") / "cloud.yaml"
 

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from rtl_common.geometry import quat_to_rpy
 from rtl_sim_bridge.depth_camera import DepthCamera
 from rtl_sim_bridge.go2_model import FOOT_GEOMS, JOINT_NAMES, LEG_NAMES, Go2Config, load_robot_config
 from rtl_sim_bridge.motor import MotorCommand, MotorLimits, MotorModel, validate_command
@@ -39,15 +40,6 @@ class GroundTruth:
     lin_vel_world: np.ndarray  # m/s
     ang_vel_body: np.ndarray  # rad/s
     height: float  # base height above the ground under it, m
-
-
-def quat_to_rpy(q: np.ndarray) -> np.ndarray:
-    """(roll, pitch, yaw) in rad of a unit quaternion (w, x, y, z), ZYX convention."""
-    w, x, y, z = q
-    roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
-    pitch = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
-    yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-    return np.array([roll, pitch, yaw])
 
 
 class Simulator:
