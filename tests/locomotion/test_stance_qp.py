@@ -72,22 +72,28 @@ def test_qp_satisfies_friction_pyramid_and_bounds(cfg):
     assert np.percentile(projections, 95) < 0.1 and max(projections) < 2.0
 
 
-def test_closed_form_satisfies_constraints_and_qp_is_no_worse(cfg):
+def test_closed_form_satisfies_constraints_and_qp_optimum_is_no_worse(cfg):
+    """The clipped closed form is feasible, so the QP optimum is at least as good; the real-time
+    settings (warm-started, loose tolerances) stay close to a tightly solved reference."""
     qp = StanceQP(cfg.stance, cfg.body)
     lsq = StanceLSQ(cfg.stance, cfg.body)
-    better = 0
+    tight = load_locomotion_config(overrides={"stance": {"eps_abs": 1e-8, "eps_rel": 1e-8, "max_iter": 100000}})
+    ref = StanceQP(tight.stance, tight.body)
+    gaps, better = [], 0
     for r, a, mask, rot in _cases(seed=1):
         if not mask.any():
             continue
-        f_qp = qp.solve(r, a, mask, rot, rot)
-        f_lsq = lsq.solve(r, a, mask, rot, rot)
+        f_qp, f_lsq, f_ref = (s.solve(r, a, mask, rot, rot) for s in (qp, lsq, ref))
         _check_constraints(cfg, f_lsq.forces, mask)
+        _check_constraints(cfg, f_ref.forces, mask)
         amat, b = wrench_matrix(r), f_qp.wrench_desired
-        j_qp, j_lsq = _objective(cfg, amat, b, f_qp.forces), _objective(cfg, amat, b, f_lsq.forces)
-        # the clipped closed form is feasible, so the QP optimum cannot be (meaningfully) worse
-        assert j_qp <= j_lsq * (1 + 1e-3) + 1e-3, (j_qp, j_lsq)
-        better += j_qp < j_lsq * (1 - 1e-3)
-    assert better > 0  # clipping does cost something in some cases
+        j_qp, j_lsq, j_ref = (_objective(cfg, amat, b, f.forces) for f in (f_qp, f_lsq, f_ref))
+        assert f_ref.status == "solved"
+        assert j_ref <= j_lsq * (1 + 1e-6) + 1e-6, (j_ref, j_lsq)
+        gaps.append((j_qp - j_ref) / max(j_ref, 1.0))
+        better += j_ref < j_lsq * (1 - 1e-3)
+    assert better > 0.1 * len(gaps)          # clipping the closed form does cost, often
+    assert np.median(gaps) < 1e-3 and np.percentile(gaps, 95) < 0.05 and max(gaps) < 0.25
 
 
 def test_four_feet_zero_acceleration_hold_the_weight(cfg):
