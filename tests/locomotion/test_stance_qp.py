@@ -142,3 +142,19 @@ def test_qp_keeps_fixed_sparsity_and_updates_in_place(cfg):
     assert qp.solver is solver                       # set up once
     assert len(qp._p_rows) == 12 * 13 // 2            # dense upper triangle, fixed pattern
     assert qp.solve(NOMINAL, np.zeros(6), np.ones(4, dtype=bool), eye, eye).iterations < 200
+
+
+def test_friction_coefficient_can_change_in_place(cfg):
+    qp = StanceQP(cfg.stance, cfg.body)
+    solver = qp.solver
+    eye = np.eye(3)
+    a = np.array([3.0, 2.0, 0.0, 0.0, 0.0, 0.0])        # asks for more than mu 0.2 allows
+    qp.set_mu(0.2)
+    res = qp.solve(NOMINAL, a, np.ones(4, dtype=bool), eye, eye)
+    f = res.forces
+    assert qp.solver is solver and res.status in ("solved", "solved inaccurate")
+    assert np.all(np.abs(f[:, :2]) <= 0.2 * f[:, 2:3] + 1e-9)
+    assert res.projection < 0.5                          # OSQP itself used the new pyramid
+    qp.set_mu(cfg.stance.mu)
+    f = qp.solve(NOMINAL, a, np.ones(4, dtype=bool), eye, eye).forces
+    assert np.abs(f[:, :2]).max() > 0.2 * f[:, 2].min()  # the wider pyramid is used again

@@ -20,8 +20,11 @@ from rtl_locomotion.wrench import N_FEET, RigidBody, StanceResult, project_force
 
 
 def lsq_forces(amat: np.ndarray, b: np.ndarray, weights_sq: np.ndarray, reg: float, loaded: np.ndarray,
-               cfg: StanceConfig) -> np.ndarray:
-    """Clipped weighted least-squares forces (4, 3) for wrench matrix amat (6, 12) and target b (6,)."""
+               cfg: StanceConfig, mu: float | None = None) -> np.ndarray:
+    """Clipped weighted least-squares forces (4, 3) for wrench matrix amat (6, 12) and target b (6,).
+
+    ``mu`` defaults to ``cfg.mu``.
+    """
     loaded = np.asarray(loaded, dtype=bool)
     f = np.zeros(3 * N_FEET)
     if loaded.any():
@@ -31,7 +34,7 @@ def lsq_forces(amat: np.ndarray, b: np.ndarray, weights_sq: np.ndarray, reg: flo
         hess = a_s.T @ aw
         hess[np.diag_indices(hess.shape[0])] += reg
         f[cols] = np.linalg.solve(hess, aw.T @ b)
-    return project_forces(f, loaded, cfg.mu, cfg.fz_min, cfg.fz_max)
+    return project_forces(f, loaded, cfg.mu if mu is None else mu, cfg.fz_min, cfg.fz_max)
 
 
 class StanceLSQ:
@@ -41,6 +44,11 @@ class StanceLSQ:
         self.cfg = cfg
         self.body = RigidBody(body)
         self.weights_sq = np.asarray(cfg.wrench_weights, dtype=float) ** 2
+        self.mu = cfg.mu
+
+    def set_mu(self, mu: float) -> None:
+        """Change the friction coefficient used for clipping."""
+        self.mu = float(mu)
 
     def solve(self, r: np.ndarray, a: np.ndarray, loaded: np.ndarray, r_action: np.ndarray,
               r_body: np.ndarray) -> StanceResult:
@@ -48,7 +56,7 @@ class StanceLSQ:
         a = np.asarray(a, dtype=float)
         amat = wrench_matrix(r)
         b = self.body.desired_wrench(a, r_action, r_body)
-        f = lsq_forces(amat, b, self.weights_sq, self.cfg.regularization, loaded, self.cfg)
+        f = lsq_forces(amat, b, self.weights_sq, self.cfg.regularization, loaded, self.cfg, self.mu)
         status = "lsq" if np.any(loaded) else "no_stance"
         dt = time.perf_counter() - t0
         w = amat @ f.reshape(-1)

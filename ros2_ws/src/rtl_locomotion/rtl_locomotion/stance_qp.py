@@ -54,13 +54,8 @@ class StanceQP:
         p_pattern = sp.csc_matrix(np.triu(np.ones((N_VAR, N_VAR))))
         self._p_rows = p_pattern.indices.copy()
         self._p_cols = np.repeat(np.arange(N_VAR), np.diff(p_pattern.indptr))
-        mu = cfg.mu
-        cons = np.zeros((N_VAR + 4 * N_FEET, N_VAR))
-        cons[:N_VAR, :] = np.eye(N_VAR)
-        pyramid = np.array([[1.0, 0.0, -mu], [1.0, 0.0, mu], [0.0, 1.0, -mu], [0.0, 1.0, mu]])
-        for i in range(N_FEET):
-            cons[N_VAR + 4 * i:N_VAR + 4 * i + 4, 3 * i:3 * i + 3] = pyramid
-        self._a_cons = sp.csc_matrix(cons)
+        self.mu = cfg.mu
+        self._a_cons = self._constraints(self.mu)
         pyr_l = np.tile([-np.inf, 0.0, -np.inf, 0.0], N_FEET)
         pyr_u = np.tile([0.0, np.inf, 0.0, np.inf], N_FEET)
         self._l = np.concatenate((np.zeros(N_VAR), pyr_l))
@@ -73,12 +68,28 @@ class StanceQP:
                           eps_abs=cfg.eps_abs, eps_rel=cfg.eps_rel, max_iter=cfg.max_iter, rho=cfg.rho,
                           polishing=cfg.polish, warm_starting=True, verbose=False)
 
+    @staticmethod
+    def _constraints(mu: float) -> sp.csc_matrix:
+        """12 bound rows (identity) and 4 pyramid rows per foot: fx -+ mu fz, fy -+ mu fz."""
+        cons = np.zeros((N_VAR + 4 * N_FEET, N_VAR))
+        cons[:N_VAR, :] = np.eye(N_VAR)
+        pyramid = np.array([[1.0, 0.0, -mu], [1.0, 0.0, mu], [0.0, 1.0, -mu], [0.0, 1.0, mu]])
+        for i in range(N_FEET):
+            cons[N_VAR + 4 * i:N_VAR + 4 * i + 4, 3 * i:3 * i + 3] = pyramid
+        return sp.csc_matrix(cons)
+
+    def set_mu(self, mu: float) -> None:
+        """Change the friction coefficient in place (same sparsity pattern: ``update(Ax=...)``)."""
+        if mu != self.mu:
+            self.mu = float(mu)
+            self.solver.update(Ax=self._constraints(self.mu).data)
+
     def _bounds(self, loaded: np.ndarray) -> None:
         cfg = self.cfg
         for i in range(N_FEET):
             k = 3 * i
             if loaded[i]:
-                fxy = cfg.mu * cfg.fz_max
+                fxy = self.mu * cfg.fz_max
                 self._l[k:k + 3] = (-fxy, -fxy, cfg.fz_min)
                 self._u[k:k + 3] = (fxy, fxy, cfg.fz_max)
             else:
@@ -111,9 +122,9 @@ class StanceQP:
         fallback = status not in _OK or x is None or not np.all(np.isfinite(x))
         projection = 0.0
         if fallback:
-            f = lsq_forces(amat, b, self.weights_sq, self.cfg.regularization, loaded, self.cfg)
+            f = lsq_forces(amat, b, self.weights_sq, self.cfg.regularization, loaded, self.cfg, self.mu)
         else:
-            f = project_forces(x, loaded, self.cfg.mu, self.cfg.fz_min, self.cfg.fz_max)
+            f = project_forces(x, loaded, self.mu, self.cfg.fz_min, self.cfg.fz_max)
             projection = float(np.max(np.abs(f.reshape(-1) - x)))
         out = self._result(f, amat, b, a, r_action, r_body, status, time.perf_counter() - t0)
         out.fallback = fallback

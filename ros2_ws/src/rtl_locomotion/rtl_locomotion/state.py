@@ -7,43 +7,16 @@ angular (rad/s) velocities expressed in the heading frame.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from rtl_common.geometry import quat_to_matrix, quat_to_rpy, rot_z  # also re-exported from here
 from rtl_locomotion.locomotion_config import LocomotionConfig
 
 STATE_DIM = 10
 I_H, I_ROLL, I_PITCH, I_YAW, I_VX, I_VY, I_VZ, I_WX, I_WY, I_WZ = range(STATE_DIM)
-
-
-def quat_to_matrix(q: np.ndarray) -> np.ndarray:
-    """Rotation matrix (body -> world) of a unit quaternion (w, x, y, z)."""
-    w, x, y, z = (float(v) for v in q)
-    n = w * w + x * x + y * y + z * z
-    s = 2.0 / n if n > 0.0 else 0.0
-    return np.array([
-        [1 - s * (y * y + z * z), s * (x * y - w * z), s * (x * z + w * y)],
-        [s * (x * y + w * z), 1 - s * (x * x + z * z), s * (y * z - w * x)],
-        [s * (x * z - w * y), s * (y * z + w * x), 1 - s * (x * x + y * y)],
-    ])
-
-
-def quat_to_rpy(q: np.ndarray) -> np.ndarray:
-    """(roll, pitch, yaw) in rad of a unit quaternion (w, x, y, z), ZYX convention."""
-    w, x, y, z = (float(v) for v in q)
-    roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
-    pitch = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
-    yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-    return np.array([roll, pitch, yaw])
-
-
-def rot_z(yaw: float) -> np.ndarray:
-    """Rotation about z by ``yaw`` (rad)."""
-    c, s = math.cos(yaw), math.sin(yaw)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
 @dataclass

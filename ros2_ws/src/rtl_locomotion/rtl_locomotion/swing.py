@@ -35,6 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from rtl_locomotion.locomotion_config import SwingConfig
+from rtl_locomotion.state import rot_z
 from rtl_sim_bridge.go2_model import LEG_NAMES, Go2Config, leg_signs
 
 
@@ -211,11 +212,6 @@ class GroundPlane:
         return self._base_z
 
 
-def _rot_z(yaw: float) -> np.ndarray:
-    c, s = math.cos(yaw), math.sin(yaw)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-
-
 class SwingPlanner:
     """Per-leg swing trajectories (world frame, from the estimated base pose) and joint PD targets."""
 
@@ -242,11 +238,11 @@ class SwingPlanner:
         foot-centre height at touchdown (``ground``) minus ``touchdown_depth``.
         """
         cfg = self.cfg
-        r_head = _rot_z(yaw)
+        r_head = rot_z(yaw)
         nominal = r_body @ self.nominal_body[leg]
         nominal[2] = 0.0
         hip_now = nominal
-        hip_then = _rot_z(wz * time_left) @ hip_now
+        hip_then = rot_z(wz * time_left) @ hip_now
         v_hip = v_world + wz * np.array([-hip_now[1], hip_now[0], 0.0])
         v_hip_h = r_head.T @ v_hip
         v_err_h = r_head.T @ v_world - np.array([vx_ref, 0.0, 0.0])

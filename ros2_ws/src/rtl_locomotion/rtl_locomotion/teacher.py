@@ -197,39 +197,55 @@ def definition2(F: np.ndarray, Q: np.ndarray, A: np.ndarray, B: np.ndarray, e_ha
     *nominal*: the closed loop ``x+ = (A + B F) x`` from ``e^(k)``: ``e* + x_j`` in S for ``j = 1..tau``,
     ``F x_j`` in A for ``j = 0..tau-1``, ``e* + x_tau`` in L.
     *robust*: the same for every trajectory the mismatch of Assumption 1 allows
-    (``|h(x)|_P <= sqrt(kappa) |x|_P``): each step lies in the nominal point plus a P-ball of radius
-    ``delta_j`` (``delta_{j+1} = rho delta_j + sqrt(kappa) |x_j|_P``, ``rho = |A + B F|_P``) and in the
-    sublevel set ``V <= alpha^j V(k)`` that LMI 5 guarantees; rows are bounded by the smaller of the two.
+    (``|h(x)|_P <= sqrt(kappa) |x|_P``): step ``j`` lies in the nominal point plus a P-ball of radius
+    ``delta_j`` (``delta_{j+1} = rho delta_j + sqrt(kappa) |x^_j|_P``, ``rho = |A + B F|_P``) and in the
+    sublevel set ``V <= alpha^j V(k)`` that LMI 5 guarantees; each row takes the smaller bound. With
+    ``lmi.mismatch = "actuated"`` the mismatch is an acceleration error (``h`` in the range of ``B``) and
+    each row of the tube is bounded through ``C (A + B F)^m B`` instead of the whole P-ball.
     Actions stay in A over the whole certified ellipsoid by LMIs 1 and 3 (checked there).
     """
+    tau = max(int(tau), 1)
     acl = A + B @ F
-    ce = sets.C @ e_star
-    q_rows = np.maximum(np.einsum("ij,jk,ik->i", sets.C, Q, sets.C), 0.0)
-    sq_rows = np.sqrt(q_rows)
     g = np.linalg.cholesky(0.5 * (Q + Q.T))                      # Q = G G', |x|_P = |G^-1 x|
-    rho = float(np.linalg.norm(np.linalg.solve(g, acl @ g), 2))
-    v0 = float(np.sum(np.linalg.solve(g, e_hat) ** 2))
-    sk = math.sqrt(cfg.patch.kappa)
+    ginv = np.linalg.inv(g)
+    rho = float(np.linalg.norm(ginv @ acl @ g, 2))
+    xs = np.empty((tau + 1, STATE_DIM))
+    xs[0] = e_hat
+    for j in range(tau):
+        xs[j + 1] = acl @ xs[j]
+    ce = sets.C @ e_star
+    rows = np.abs(ce[None, :] + xs[1:] @ sets.C.T)                # (tau, p)
+    bounds = np.repeat(sets.c[None, :], tau, axis=0)
+    bounds[-1] = sets.eta * sets.c
+    acts = np.abs(xs[:-1] @ (sets.D @ F).T)                       # (tau, q)
+    nominal = bool(np.all(rows <= bounds) and np.all(acts <= sets.d[None, :]))
+    # robust tube
+    sq_rows = np.sqrt(np.maximum(np.einsum("ij,jk,ik->i", sets.C, Q, sets.C), 0.0))
+    pn = np.linalg.norm(xs @ ginv.T, axis=1)                      # |x_j|_P
+    v0 = float(pn[0] ** 2)
     a = cfg.patch.alpha
-    x = np.array(e_hat, dtype=float)
-    delta = 0.0
-    nominal = robust = True
-    for j in range(1, tau + 1):
-        if not sets.in_A(F @ x):
-            nominal = False
-        xp = float(np.linalg.norm(np.linalg.solve(g, x)))
-        delta = rho * delta + sk * min(xp + delta, math.sqrt(a ** (j - 1) * v0))
-        x = acl @ x
-        row = np.abs(ce + sets.C @ x)
-        lyap = np.abs(ce) + math.sqrt(a ** j * v0) * sq_rows
-        worst = np.minimum(row + delta * sq_rows, lyap)
-        bound = sets.eta * sets.c if j == tau else sets.c
-        if np.any(row > bound):
-            nominal = False
-        if np.any(worst > bound):
-            robust = False
-        if not (nominal or robust):
-            break
+    lyap_r = np.sqrt(v0 * a ** np.arange(tau + 1))                # sqrt(alpha^j V0)
+    sk = math.sqrt(cfg.patch.kappa)
+    delta = np.zeros(tau + 1)                                     # |d_j|_P bound
+    r = np.zeros(tau)                                             # |h_j|_P bound
+    for j in range(tau):
+        r[j] = sk * min(pn[j] + delta[j], lyap_r[j])
+        delta[j + 1] = rho * delta[j] + r[j]
+    if cfg.lmi.mismatch == "actuated":
+        # h_j = B u_j: row i of d_j is sum_l (C_i Acl^(j-1-l) B) u_l, each term <= r_l sigma_i(j-1-l)
+        w = B.T @ np.linalg.solve(Q, B)                           # B' P B
+        winv = np.linalg.inv(0.5 * (w + w.T))
+        z = sets.C.copy()
+        sig = np.empty((tau, len(sets.c)))
+        for m in range(tau):
+            y = z @ B
+            sig[m] = np.sqrt(np.maximum(np.einsum("ij,jk,ik->i", y, winv, y), 0.0))
+            z = z @ acl
+        tube = np.stack([np.convolve(r, sig[:, i])[:tau] for i in range(len(sets.c))], axis=1)  # (tau, p)
+    else:
+        tube = delta[1:, None] * sq_rows[None, :]
+    worst = np.minimum(rows + tube, np.abs(ce)[None, :] + lyap_r[1:, None] * sq_rows[None, :])
+    robust = bool(np.all(worst <= bounds))
     return nominal, robust
 
 
@@ -252,7 +268,7 @@ def check_certificate(gain: Gain, A: np.ndarray, B: np.ndarray, e: np.ndarray, e
         tol = cfg.lmi.check_tolerance
         for name, m in blocks.items():
             lmin = _lambda_min(m)
-            scale = max(1.0, float(np.linalg.norm(m, 2)))
+            scale = max(1.0, float(np.linalg.norm(m)))
             lam[name] = lmin if lmin > tol * scale else min(lmin, 0.0)
         lmi_ok = all(lam[k] > 0.0 for k in ("schur", "patch_box", "action_box", "decrease"))
         level = float(e_hat @ np.linalg.solve(gain.Q, e_hat))
@@ -311,8 +327,8 @@ class PatchLMI:
             lim = np.where(np.isfinite(lim), lim, 1.0)
         self.N = np.array(cfg.lmi.state_scale, dtype=float)
         self.M = lim.astype(float)
-        self.B = self.model.B()
-        self.Bt = (self.B * self.M[None, :]) / self.N[:, None]   # N^-1 B M
+        self.B = self.model.B(np.zeros(n))
+        self.Bt = (self.B * self.M[None, :]) / self.N[:, None]   # N^-1 B M (zero attitude)
         self.sq, self.st = _Svec(n), _Svec(m)
         nq, nr, nt = self.sq.size, m * n, self.st.size
         self.iq = slice(0, nq)
@@ -328,6 +344,7 @@ class PatchLMI:
         er[np.arange(nr), np.arange(nr) // n, np.arange(nr) % n] = 1.0
         et = self.st.basis()                                       # (21, 6, 6)
         self._eq = eq
+        self._er = er
 
         rows_a: list[np.ndarray] = []
         rows_b: list[np.ndarray] = []
@@ -405,7 +422,7 @@ class PatchLMI:
         # Sparsity pattern: the structural non-zeros for any attitude (a generic rotation fills R's block).
         generic = np.zeros(n)
         generic[1:4] = (0.3, 0.2, 0.4)
-        self._fill_A(self.model.A(generic))
+        self._fill_A(generic)
         mask = self.A_dense != 0.0
         if self.paper_form:
             mask[self._c4_start + self._sv4.pos[np.arange(n), np.arange(n)], self.ib] = True
@@ -432,11 +449,17 @@ class PatchLMI:
         self.settings.chordal_decomposition_enable = False
 
     # --- per-solve data -------------------------------------------------------------------
-    def _fill_A(self, A: np.ndarray) -> None:
-        at = (A * self.N[None, :]) / self.N[:, None]                # N^-1 A N
-        x = np.einsum("rb,kbc->krc", at, self._eq)                  # (55, r, c) = (A~ E_k)[r, c]
-        self.A_dense[self._c5_pos.ravel()[:, None], np.arange(self.sq.size)[None, :]] = \
-            -_SQRT2 * x.reshape(self.sq.size, -1).T
+    def _fill_A(self, s: np.ndarray) -> None:
+        """Write ``A(s)`` (and ``B(s)``, which depends on s for the zoh model) into the decrease block."""
+        at = (self.model.A(s) * self.N[None, :]) / self.N[:, None]          # N^-1 A N
+        x = np.einsum("rb,kbc->krc", at, self._eq)                          # (55, r, c) = (A~ E_k)[r, c]
+        rows = self._c5_pos.ravel()[:, None]
+        self.A_dense[rows, np.arange(self.iq.start, self.iq.stop)[None, :]] = -_SQRT2 * x.reshape(self.sq.size, -1).T
+        if self.model.discretization == "zoh":
+            bt = (self.model.B(s) * self.M[None, :]) / self.N[:, None]
+            xr = np.einsum("ab,kbc->kac", bt, self._er)                     # (60, r, c)
+            self.A_dense[rows, np.arange(self.ir.start, self.ir.stop)[None, :]] = \
+                -_SQRT2 * xr.reshape(self._er.shape[0], -1).T
 
     def _fill_b(self, x: np.ndarray, e_star: np.ndarray, tau_rem: int) -> bool:
         """Write the state into b (and the paper form's t column into A); False if D2 rows are impossible."""
@@ -470,7 +493,7 @@ class PatchLMI:
             x = (np.asarray(e, dtype=float) - np.asarray(e_star, dtype=float)) / self.N
             if not (np.all(np.isfinite(x)) and np.all(np.isfinite(s))):
                 return SolveResult("error", None, math.inf, time.perf_counter() - t0, 0.0, detail="non-finite input")
-            self._fill_A(self.model.A(s))
+            self._fill_A(s)
             if not self._fill_b(x, np.asarray(e_star, dtype=float), tau_rem):
                 return SolveResult("infeasible", None, math.inf, time.perf_counter() - t0, 0.0,
                                    detail="Definition 2 impossible: |C e*| >= eta c")
@@ -507,16 +530,16 @@ class PatchLMI:
 
 
 # --------------------------------------------------------------------------------------------
-# The structured (channel) form: same LMIs, solved in the attitude-free frame, block by block
+# The reduced form: the same LMIs after exact congruences, solved on the channels that carry state
 # --------------------------------------------------------------------------------------------
 
 class _Conic:
-    """Tiny helper that assembles ``A z + s = b, s in K`` from named variable blocks."""
+    """Assembles ``A z + s = b, s in K`` (Clarabel's convention) from named variable blocks."""
 
     def __init__(self) -> None:
         self.vars: dict[str, tuple[int, int]] = {}
         self.nz = 0
-        self.rows_a: list[np.ndarray] = []
+        self.blocks: list[tuple[dict[str, np.ndarray], int]] = []
         self.rows_b: list[np.ndarray] = []
         self.cones: list[tuple[str, int]] = []
         self.nrows = 0
@@ -527,93 +550,119 @@ class _Conic:
         return slice(self.nz - size, self.nz)
 
     def _rows(self, coefs: dict[str, np.ndarray], const: np.ndarray, kind: str, dim: int) -> int:
-        """coefs: var -> (size, L) row coefficients of M(z) = const + sum; stored as s = b - A z."""
-        L = const.shape[0]
-        a = np.zeros((L, 0))
         start = self.nrows
-        self.rows_a.append((coefs, L))  # type: ignore[arg-type]
-        self.rows_b.append(const.copy())
+        self.blocks.append((coefs, len(const)))
+        self.rows_b.append(np.array(const, dtype=float))
         self.cones.append((kind, dim))
-        self.nrows += L
-        del a
+        self.nrows += len(const)
         return start
 
     def psd(self, coefs: dict[str, np.ndarray], const: np.ndarray, delta: float) -> int:
-        """M(z) = const + sum_v sum_j z_vj coefs[v][j] >= delta I (coefs[v]: (size_v, nb, nb))."""
+        """``const + sum_v sum_j z_vj coefs[v][j] >= delta I`` (``coefs[v]``: (size_v, nb, nb)); returns the first row."""
         nb = const.shape[0]
         if nb == 1:
-            return self.nonneg({k: v[:, 0, 0][:, None] for k, v in coefs.items()}, const[0:1, 0] - delta)
+            return self.nonneg({k: v[:, 0, 0][:, None] for k, v in coefs.items()}, const[0, :1] - delta)
         sv = _Svec(nb)
         return self._rows({k: sv.vec(v) for k, v in coefs.items()}, sv.vec(const - delta * np.eye(nb)), "psd", nb)
 
     def nonneg(self, coefs: dict[str, np.ndarray], const: np.ndarray) -> int:
-        """const + sum_v coefs[v].T z_v >= 0 elementwise (coefs[v]: (size_v, L))."""
+        """``const + coefs[v].T z_v >= 0`` elementwise (``coefs[v]``: (size_v, L))."""
         return self._rows(coefs, np.asarray(const, dtype=float), "nonneg", len(const))
 
     def build(self, clarabel):  # noqa: ANN001
         a = np.zeros((self.nrows, self.nz))
         r0 = 0
-        for coefs, L in self.rows_a:  # type: ignore[misc]
+        for coefs, n in self.blocks:
             for name, c in coefs.items():
                 start, size = self.vars[name]
-                a[r0:r0 + L, start:start + size] = -c.T
-            r0 += L
-        b = np.concatenate(self.rows_b)
-        cones = []
-        for kind, dim in self.cones:
-            if kind == "psd":
-                cones.append(clarabel.PSDTriangleConeT(dim))
-            elif cones and isinstance(cones[-1], clarabel.NonnegativeConeT) and False:
-                pass
-            else:
-                cones.append(clarabel.NonnegativeConeT(dim))
-        return sp.csc_matrix(a), b, cones
+                a[r0:r0 + n, start:start + size] = -c.T
+            r0 += n
+        cones = [clarabel.PSDTriangleConeT(dim) if kind == "psd" else clarabel.NonnegativeConeT(dim)
+                 for kind, dim in self.cones]
+        return sp.csc_matrix(a), np.concatenate(self.rows_b), cones
 
 
-@dataclass(frozen=True)
-class _Channel:
-    states: tuple[int, ...]       # canonical state indices (position first)
-    action: int
-    rows: tuple[int, ...]         # safety rows of C living in this channel
+def _attitude_basis(r: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """Rotation ``O`` with ``O r`` on the first axis and ``O w`` in the first two (Gram-Schmidt)."""
+    vecs = [v for v in (r, w) if float(np.linalg.norm(v)) > 1e-12]
+    basis: list[np.ndarray] = []
+    for v in vecs + [np.eye(3)[i] for i in range(3)]:
+        u = v - sum((b @ v) * b for b in basis)
+        nu = float(np.linalg.norm(u))
+        if nu > 1e-9:
+            basis.append(u / nu)
+        if len(basis) == 3:
+            break
+    o = np.array(basis)
+    if np.linalg.det(o) < 0:
+        o[2] = -o[2]
+    return o
 
 
-class ChannelPatchLMI:
-    """Theorem 1's LMIs with ``(Q, R, T)`` block-diagonal over the model's decoupled channels.
+@dataclass
+class _Problem:
+    groups: tuple[tuple[int, ...], ...]
+    A: sp.csc_matrix
+    b0: np.ndarray
+    cones: list
+    P: sp.csc_matrix
+    q: np.ndarray
+    x_slots: list[tuple[int, int]]              # (row of b, canonical state index)
+    d2_slots: list[tuple[int, int, str]]         # (row of b, safety row, 'i' | 'iii')
+    var: list[dict[str, slice]]
+    ib: int
 
-    In the attitude-free frame of :meth:`TeacherModel.frame` the model splits into ``(h, vz | a_z)``,
-    ``(vx | a_x)``, ``(vy | a_y)`` and ``(roll|pitch|yaw, w'_x|y|z | a'_w)``; restricted to block-diagonal
-    ``Q0, R0, T0`` every LMI separates by channel except containment, which becomes
-    ``[[beta_b, x_b'], [x_b, Q_b]] >= 0`` with ``sum beta_b <= beta``. A solution maps back to physical
-    units at the attitude of ``s`` by ``Q = S' Q0 S, R = U' R0 S, T = U' T0 U`` and satisfies the five LMIs
-    at ``A(s)`` exactly (it is still checked there). The data do not depend on the attitude at all:
-    a solve only rewrites the state part of ``b``. Applicable when every safety row lives in one channel
-    and has no angular-velocity column, ``D`` is diagonal with equal bounds on ``a_w``, and the
-    containment uses the Schur form; otherwise :class:`PatchLMI` is used.
+
+class ReducedPatchLMI:
+    """Theorem 1's LMIs solved in a reduced but exactly equivalent form (the fast path).
+
+    Exact steps, each a congruence or a symmetry of the problem (see ``docs/teacher.md``):
+
+    1. *Attitude-free frame* (:meth:`TeacherModel.frame`): ``A(s) = S' A0 S``, ``B = S' B U``; LMIs 1, 3, 5
+       are congruent, LMI 2 unchanged (no angular-velocity rows), so ``(Q0, R0, T0)`` solves the problem at
+       ``A0`` iff ``(S' Q0 S, U' R0 S, U' T0 U)`` solves it at ``A(s)``.
+    2. ``A0, B`` split into channels ``(h, vz | a_z)``, ``(vx | a_x)``, ``(vy | a_y)``, ``(roll|pitch|yaw, w' | a'_w)``.
+    3. *Attitude symmetry* (no attitude rows in C, equal bounds on ``a_w``): a rotation of the attitude
+       channels maps the problem to itself, so the attitude error can be turned onto one axis and the
+       angular-velocity error into a plane: one attitude channel then carries no state.
+    4. *Sign symmetry*: a channel without state can be decoupled from the rest without loss (average a
+       solution with its reflection); its block is state-independent and solved once.
+    5. ``T`` eliminated: LMIs 1 and 3 with diagonal ``D`` hold for some ``T`` iff
+       ``[[Q, R'], [R, diag(d)^2]] > 0``; ``T = (F Q F' + diag(d)^2) / 2`` afterwards.
+
+    The channels that carry state are solved as one coupled block (``couple_threshold`` = 0: the optimum
+    of the full problem) or, with ``couple_threshold`` > 0, channels whose normalised error is smaller are
+    given their own blocks (a restriction: faster, never wrong, sometimes less coverage). Every result
+    goes back to physical units at ``A(s)`` and is checked there by :func:`check_certificate`.
     """
 
-    CHANNELS = ((I_H, 6), (4,), (5,), (I_ROLL, 7), (I_PITCH, 8), (3, 9))
+    CHANNELS: tuple[tuple[int, ...], ...] = ((I_H, 6), (4,), (5,), (I_ROLL, 7), (I_PITCH, 8), (3, 9))
     ACTIONS = (2, 0, 1, 3, 4, 5)
 
     @staticmethod
     def applicable(cfg: TeacherConfig) -> tuple[bool, str]:
+        """Whether the reduction is exact for this configuration (else :class:`PatchLMI` is used)."""
         sets = cfg.teacher_sets()
         if cfg.lmi.containment != "schur":
-            return False, "containment form 'paper' needs the full problem"
+            return False, "containment form 'paper' is not invariant under the frame change"
         if np.any(np.abs(sets.C[:, OMEGA]) > 0):
             return False, "a safety row has angular-velocity columns"
         for row in sets.C:
-            support = set(np.flatnonzero(np.abs(row) > 0))
-            if not any(support <= set(ch) for ch in ChannelPatchLMI.CHANNELS):
+            support = set(np.flatnonzero(np.abs(row) > 0).tolist())
+            if not any(support <= set(ch) for ch in ReducedPatchLMI.CHANNELS):
                 return False, "a safety row spans several channels"
+        if sets.D.shape != (ACTION_DIM, ACTION_DIM):
+            return False, "D must have one row per input"
         dn = sets.D / sets.d[:, None]
-        if np.any(np.count_nonzero(np.abs(dn) > 0, axis=1) != 1):
-            return False, "an action row spans several inputs"
-        lim = sets.action_limits()
-        if not np.all(np.isfinite(lim)) or not np.allclose(lim[3:], lim[3]):
-            return False, "angular-acceleration bounds must be finite and equal"
-        # every input limited by exactly one row: the matrix form is then elementwise
-        if sorted(np.flatnonzero(np.abs(dn) > 0) % ACTION_DIM) != list(range(ACTION_DIM)) or len(dn) != ACTION_DIM:
+        if np.any(np.count_nonzero(np.abs(dn) > 0, axis=1) != 1) or \
+                sorted(int(np.flatnonzero(np.abs(r) > 0)[0]) for r in dn) != list(range(ACTION_DIM)):
             return False, "D must bound each input by exactly one row"
+        lim = sets.action_limits()
+        if not np.allclose(lim[3:], lim[3]):
+            return False, "angular-acceleration bounds must be equal (rotation invariance)"
+        sc = np.array(cfg.lmi.state_scale)
+        if not (np.allclose(sc[OMEGA], sc[7])):
+            return False, "state_scale must be equal over wx, wy, wz"
         return True, ""
 
     def __init__(self, cfg: TeacherConfig) -> None:
@@ -626,124 +675,177 @@ class ChannelPatchLMI:
         self.cfg = cfg
         self.model = cfg.teacher_model()
         self.sets = cfg.teacher_sets()
-        pc, lc = cfg.patch, cfg.lmi
-        T = self.model.period
-        self.N = np.array(lc.state_scale, dtype=float)
+        self.N = np.array(cfg.lmi.state_scale, dtype=float)
         self.M = self.sets.action_limits().astype(float)
+        sc = self.N
+        self.attitude_symmetric = (not np.any(np.abs(self.sets.C[:, 1:4]) > 0)) and bool(np.allclose(sc[1:4], sc[1]))
+        self.rows_of = []
+        for states in self.CHANNELS:
+            self.rows_of.append(tuple(i for i, row in enumerate(self.sets.C)
+                                      if set(np.flatnonzero(np.abs(row) > 0).tolist()) <= set(states)))
+        self._cache: dict[tuple[tuple[int, ...], ...], _Problem] = {}
+        self._zero: dict[int, tuple[np.ndarray, np.ndarray] | None] = {}
+        st = clarabel.DefaultSettings()
+        st.verbose = False
+        st.max_iter = cfg.solver.max_iter
+        st.tol_gap_abs = cfg.solver.tol_gap
+        st.tol_gap_rel = cfg.solver.tol_gap
+        st.tol_feas = cfg.solver.tol_feas
+        st.presolve_enable = False
+        st.chordal_decomposition_enable = False
+        st.max_threads = 1
+        self.settings = st
+
+    # --- problem construction (cached per grouping) ----------------------------------------
+    def _channel_model(self, ch: int) -> tuple[np.ndarray, np.ndarray]:
+        """Normalised (A_b, B_b) of one channel in the attitude-free frame."""
+        states = self.CHANNELS[ch]
+        T = self.model.period
+        n_b = self.N[list(states)]
+        m_b = self.M[self.ACTIONS[ch]]
+        a = np.eye(len(states))
+        b = np.zeros((len(states), 1))
+        if len(states) == 2:
+            a[0, 1] = T * n_b[1] / n_b[0]
+            b[1, 0] = T * m_b / n_b[1]
+            if self.model.discretization == "zoh":
+                b[0, 0] = 0.5 * T * T * m_b / n_b[0]
+        else:
+            b[0, 0] = T * m_b / n_b[0]
+        return a, b
+
+    def _build(self, groups: tuple[tuple[int, ...], ...]) -> _Problem:
+        pc, lc = self.cfg.patch, self.cfg.lmi
         a_coef = pc.alpha - (1.0 + 1.0 / pc.gamma) * pc.kappa
         b_coef = 1.0 / (1.0 + pc.gamma)
         delta = lc.margin
+        mu = lc.regularization
         cb_full = self.sets.C / (self.sets.theta * self.sets.c)[:, None]
-        self.channels: list[_Channel] = []
-        for states, act in zip(self.CHANNELS, self.ACTIONS):
-            rows = tuple(i for i, row in enumerate(self.sets.C)
-                         if set(np.flatnonzero(np.abs(row) > 0)) <= set(states))
-            self.channels.append(_Channel(states, act, rows))
         cp = _Conic()
-        self._slots_x: list[tuple[int, int, int]] = []    # (b index, state index, scale sign) for containment
-        self._d2_rows: list[tuple[int, int, str]] = []    # (b index, safety row, 'i'|'iii')
-        self._var: list[dict[str, slice]] = []
+        x_slots: list[tuple[int, int]] = []
+        d2_slots: list[tuple[int, int, str]] = []
+        var: list[dict[str, slice]] = []
         beta_terms: dict[str, np.ndarray] = {}
-        for bi, ch in enumerate(self.channels):
-            nb = len(ch.states)
-            sq = _Svec(nb)
-            vq = cp.var(f"q{bi}", sq.size)
-            vr = cp.var(f"r{bi}", nb)
-            vt = cp.var(f"t{bi}", 1)
-            vb = cp.var(f"b{bi}", 1)
-            self._var.append({"q": vq, "r": vr, "t": vt, "b": vb})
-            eq = sq.basis()                                            # (size, nb, nb)
-            er = np.eye(nb)[:, None, :]                                # (nb, 1, nb) unit rows
-            # normalised channel model
-            n_b = self.N[list(ch.states)]
-            m_b = self.M[ch.action]
-            a_b = np.eye(nb)
-            b_b = np.zeros((nb, 1))
-            if nb == 2:
-                a_b[0, 1] = T * n_b[1] / n_b[0]
-                b_b[1, 0] = T * m_b / n_b[1]
-            else:
-                b_b[0, 0] = T * m_b / n_b[0]
-            # 1. Schur [[Q, R'], [R, T]]
-            c_q = np.zeros((sq.size, nb + 1, nb + 1))
-            c_q[:, :nb, :nb] = eq
-            c_r = np.zeros((nb, nb + 1, nb + 1))
-            c_r[:, nb, :nb] = er[:, 0, :]
-            c_r[:, :nb, nb] = er[:, 0, :]
-            c_t = np.zeros((1, nb + 1, nb + 1))
-            c_t[0, nb, nb] = 1.0
-            cp.psd({f"q{bi}": c_q, f"r{bi}": c_r, f"t{bi}": c_t}, np.zeros((nb + 1, nb + 1)), delta)
-            # 3. action box: 1 - T~ >= delta (normalised input: |u| <= 1)
-            cp.nonneg({f"t{bi}": -np.ones((1, 1))}, np.array([1.0 - delta]))
-            # 2. patch box rows of this channel
-            if ch.rows:
-                cbn = cb_full[list(ch.rows)][:, list(ch.states)] * n_b[None, :]
-                c2 = -np.einsum("ia,kab,jb->kij", cbn, eq, cbn)
-                cp.psd({f"q{bi}": c2}, np.eye(len(ch.rows)), delta)
-            # 4. containment [[beta_b, x'], [x, Q]] >= 0
-            c4q = np.zeros((sq.size, nb + 1, nb + 1))
+        for gi, group in enumerate(groups):
+            states = [s for ch in group for s in self.CHANNELS[ch]]
+            n, m = len(states), len(group)
+            a_g = np.zeros((n, n))
+            b_g = np.zeros((n, m))
+            o = 0
+            for j, ch in enumerate(group):
+                a_b, b_b = self._channel_model(ch)
+                k = len(self.CHANNELS[ch])
+                a_g[o:o + k, o:o + k] = a_b
+                b_g[o:o + k, j] = b_b[:, 0]
+                o += k
+            sq = _Svec(n)
+            vq, vr, vb = cp.var(f"q{gi}", sq.size), cp.var(f"r{gi}", m * n), cp.var(f"b{gi}", 1)
+            var.append({"q": vq, "r": vr, "b": vb})
+            eq = sq.basis()
+            er = np.zeros((m * n, m, n))
+            er[np.arange(m * n), np.arange(m * n) // n, np.arange(m * n) % n] = 1.0
+            # LMIs 1 + 3 with T eliminated: [[Q, R'], [R, I]] >= delta (inputs normalised by their bounds)
+            c_q = np.zeros((sq.size, n + m, n + m))
+            c_q[:, :n, :n] = eq
+            c_r = np.zeros((m * n, n + m, n + m))
+            c_r[:, n:, :n] = er
+            c_r[:, :n, n:] = er.transpose(0, 2, 1)
+            const = np.zeros((n + m, n + m))
+            const[n:, n:] = np.eye(m)
+            cp.psd({f"q{gi}": c_q, f"r{gi}": c_r}, const, delta)
+            # LMI 2: patch box rows living in this group
+            rows = [i for ch in group for i in self.rows_of[ch]]
+            if rows:
+                cbn = cb_full[rows][:, states] * self.N[states][None, :]
+                cp.psd({f"q{gi}": -np.einsum("ia,kab,jb->kij", cbn, eq, cbn)}, np.eye(len(rows)), delta)
+            # LMI 4: [[beta_g, x'], [x, Q]] >= 0
+            c4q = np.zeros((sq.size, n + 1, n + 1))
             c4q[:, 1:, 1:] = eq
-            c4b = np.zeros((1, nb + 1, nb + 1))
+            c4b = np.zeros((1, n + 1, n + 1))
             c4b[0, 0, 0] = 1.0
-            start = cp.psd({f"q{bi}": c4q, f"b{bi}": c4b}, np.zeros((nb + 1, nb + 1)), 0.0)
-            sv4 = _Svec(nb + 1)
-            for j, st in enumerate(ch.states):
-                self._slots_x.append((start + int(sv4.pos[0, 1 + j]), st, 0))
-            # 5. decrease [[a Q, (A Q + B R)'], [A Q + B R, b Q]]
-            c5q = np.zeros((sq.size, 2 * nb, 2 * nb))
-            aq = np.einsum("ab,kbc->kac", a_b, eq)
-            c5q[:, :nb, :nb] = a_coef * eq
-            c5q[:, nb:, nb:] = b_coef * eq
-            c5q[:, nb:, :nb] = aq
-            c5q[:, :nb, nb:] = aq.transpose(0, 2, 1)
-            br = np.einsum("ab,kbc->kac", b_b, er)                     # (nb, nb, nb)
-            c5r = np.zeros((nb, 2 * nb, 2 * nb))
-            c5r[:, nb:, :nb] = br
-            c5r[:, :nb, nb:] = br.transpose(0, 2, 1)
-            cp.psd({f"q{bi}": c5q, f"r{bi}": c5r}, np.zeros((2 * nb, 2 * nb)), delta)
-            # 6. Definition 2 rows (optional): r^2 - c' Q c >= 0
+            start = cp.psd({f"q{gi}": c4q, f"b{gi}": c4b}, np.zeros((n + 1, n + 1)), 0.0)
+            sv4 = _Svec(n + 1)
+            x_slots += [(start + int(sv4.pos[0, 1 + j]), st_) for j, st_ in enumerate(states)]
+            # LMI 5: [[a Q, (A Q + B R)'], [A Q + B R, b Q]] >= delta
+            aq = np.einsum("ab,kbc->kac", a_g, eq)
+            c5q = np.zeros((sq.size, 2 * n, 2 * n))
+            c5q[:, :n, :n] = a_coef * eq
+            c5q[:, n:, n:] = b_coef * eq
+            c5q[:, n:, :n] = aq
+            c5q[:, :n, n:] = aq.transpose(0, 2, 1)
+            br = np.einsum("ab,kbc->kac", b_g, er)
+            c5r = np.zeros((m * n, 2 * n, 2 * n))
+            c5r[:, n:, :n] = br
+            c5r[:, :n, n:] = br.transpose(0, 2, 1)
+            cp.psd({f"q{gi}": c5q, f"r{gi}": c5r}, np.zeros((2 * n, 2 * n)), delta)
+            # optional Definition 2 rows: r_i^2 - c_i' Q c_i >= 0
             if lc.definition2_rows:
-                for i in ch.rows:
-                    cn = self.sets.C[i, list(ch.states)] * n_b
+                for i in rows:
+                    cn = self.sets.C[i, states] * self.N[states]
                     quad = np.einsum("a,kab,b->k", cn, eq, cn)[:, None]
                     for kind in ("i", "iii"):
-                        idx = cp.nonneg({f"q{bi}": -quad}, np.zeros(1))
-                        self._d2_rows.append((idx, i, kind))
-            beta_terms[f"b{bi}"] = -np.ones((1, 1))
+                        d2_slots.append((cp.nonneg({f"q{gi}": -quad}, np.zeros(1)), i, kind))
+            beta_terms[f"b{gi}"] = -np.ones((1, 1))
         vbeta = cp.var("beta", 1)
         beta_terms["beta"] = np.ones((1, 1))
-        cp.nonneg(beta_terms, np.zeros(1))                               # beta - sum beta_b >= 0
-        self.nz = cp.nz
-        self.ib = vbeta.start
-        self.A, self.b0, self.cones = cp.build(clarabel)
-        self.b = self.b0.copy()
-        # objective: beta - mu_q sum tr(Q~_b) + mu/2 |R~|^2
-        mu = lc.regularization
-        self.q = np.zeros(self.nz)
-        self.q[self.ib] = 1.0
-        pdiag = np.zeros(self.nz)
-        for bi, ch in enumerate(self.channels):
-            v = self._var[bi]
-            sq = _Svec(len(ch.states))
-            qsl = np.arange(v["q"].start, v["q"].stop)
-            self.q[qsl[sq.r == sq.c]] = -mu
-            pdiag[v["r"]] = mu
-        self.P = sp.diags(pdiag).tocsc()
-        self.settings = clarabel.DefaultSettings()
-        self.settings.verbose = False
-        self.settings.max_iter = cfg.solver.max_iter
-        self.settings.tol_gap_abs = cfg.solver.tol_gap
-        self.settings.tol_gap_rel = cfg.solver.tol_gap
-        self.settings.tol_feas = cfg.solver.tol_feas
-        self.settings.presolve_enable = False
-        self.settings.chordal_decomposition_enable = False
-        self.settings.max_threads = 1
+        cp.nonneg(beta_terms, np.zeros(1))
+        a_mat, b0, cones = cp.build(self._clarabel)
+        q = np.zeros(cp.nz)
+        q[vbeta.start] = 1.0
+        pdiag = np.zeros(cp.nz)
+        for gi, group in enumerate(groups):
+            n = sum(len(self.CHANNELS[ch]) for ch in group)
+            sq = _Svec(n)
+            qs = np.arange(var[gi]["q"].start, var[gi]["q"].stop)
+            q[qs[sq.r == sq.c]] = -mu                      # ties: the largest ellipsoid
+            pdiag[qs] = 0.01 * mu                          # ... strictly convex, so unique
+            pdiag[var[gi]["r"]] = mu                       # ... and the smallest gain
+        return _Problem(groups, a_mat, b0, cones, sp.diags(pdiag).tocsc(), q, x_slots, d2_slots, var, vbeta.start)
 
+    def _problem(self, groups: tuple[tuple[int, ...], ...]) -> _Problem:
+        prob = self._cache.get(groups)
+        if prob is None:
+            prob = self._cache[groups] = self._build(groups)
+        return prob
+
+    def _run(self, prob: _Problem, x: np.ndarray, e_star: np.ndarray, tau_rem: int,
+             time_limit_s: float) -> tuple[str, np.ndarray | None, float, int, str]:
+        b = prob.b0.copy()
+        for idx, st_ in prob.x_slots:
+            b[idx] = _SQRT2 * x[st_]
+        if prob.d2_slots:
+            r_i, r_iii = definition2_bounds(e_star, tau_rem, self.cfg, self.sets)
+            if np.any(r_i <= 0.0) or np.any(r_iii <= 0.0):
+                return "infeasible", None, 0.0, 0, "Definition 2 impossible: |C e*| >= eta c"
+            for idx, i, kind in prob.d2_slots:
+                b[idx] = (r_i[i] if kind == "i" else r_iii[i]) ** 2
+        self.settings.time_limit = float(time_limit_s)
+        sol = self._clarabel.DefaultSolver(prob.P, prob.q, prob.A, b, prob.cones, self.settings).solve()
+        status = str(sol.status)
+        z = np.asarray(sol.x)
+        kind = ("infeasible" if "Infeasible" in status else "timeout" if status == "MaxTime"
+                else "solved" if status in ("Solved", "AlmostSolved") and np.all(np.isfinite(z)) else "numerical")
+        return kind, (z if kind == "solved" else None), float(sol.solve_time), int(sol.iterations), status
+
+    def _zero_block(self, ch: int) -> tuple[np.ndarray, np.ndarray] | None:
+        """State-independent (Q~_b, R~_b) of a channel that carries no state (solved once)."""
+        if ch not in self._zero:
+            prob = self._problem(((ch,),))
+            kind, z, *_ = self._run(prob, np.zeros(STATE_DIM), np.zeros(STATE_DIM), self.cfg.patch.tau, 10.0)
+            if z is None:
+                self._zero[ch] = None
+            else:
+                n = len(self.CHANNELS[ch])
+                self._zero[ch] = (_Svec(n).mat(z[prob.var[0]["q"]]), z[prob.var[0]["r"]].reshape(1, n))
+        return self._zero[ch]
+
+    # --- the solve -------------------------------------------------------------------------
     def solve(self, s: np.ndarray, e: np.ndarray, e_star: np.ndarray, tau_rem: int | None = None,
-              tick: int = 0, time_limit_s: float | None = None) -> SolveResult:
-        """Same contract as :meth:`PatchLMI.solve`."""
+              tick: int = 0, time_limit_s: float | None = None, couple_threshold: float = 0.0) -> SolveResult:
+        """Solve the patch for state ``s`` (its ``A(s)``), error ``e`` and centre ``e*``; never raises."""
         t0 = time.perf_counter()
         tau_rem = self.cfg.patch.tau if tau_rem is None else tau_rem
+        limit = float(time_limit_s if time_limit_s is not None else self.cfg.solver.time_limit_s)
         try:
             s = np.asarray(s, dtype=float)
             e_star = np.asarray(e_star, dtype=float)
@@ -751,51 +853,56 @@ class ChannelPatchLMI:
             if not (np.all(np.isfinite(e_hat)) and np.all(np.isfinite(s)) and np.all(np.isfinite(e_star))):
                 return SolveResult("error", None, math.inf, time.perf_counter() - t0, 0.0, detail="non-finite input")
             big_s, big_u = self.model.frame(s)
-            x0 = (big_s @ e_hat) / self.N                                # canonical, normalised
-            b = self.b
-            b[:] = self.b0
-            for idx, st, _ in self._slots_x:
-                b[idx] = _SQRT2 * x0[st]
-            if self._d2_rows:
-                r_i, r_iii = definition2_bounds(e_star, tau_rem, self.cfg, self.sets)
-                if np.any(r_i <= 0.0) or np.any(r_iii <= 0.0):
-                    return SolveResult("infeasible", None, math.inf, time.perf_counter() - t0, 0.0,
-                                       detail="Definition 2 impossible: |C e*| >= eta c")
-                for idx, i, kind in self._d2_rows:
-                    b[idx] = (r_i[i] if kind == "i" else r_iii[i]) ** 2
-            st_ = self.settings
-            st_.time_limit = float(time_limit_s if time_limit_s is not None else self.cfg.solver.time_limit_s)
-            solver = self._clarabel.DefaultSolver(self.P, self.q, self.A, b, self.cones, st_)
-            sol = solver.solve()
-        except Exception as err:  # noqa: BLE001
+            x = (big_s @ e_hat) / self.N
+            o = np.eye(3)
+            if self.attitude_symmetric:
+                o = _attitude_basis(x[1:4], x[7:10])
+                x[1:4] = o @ x[1:4]
+                x[7:10] = o @ x[7:10]
+            norms = [float(np.linalg.norm(x[list(st_)])) for st_ in self.CHANNELS]
+            carry = [ch for ch in range(len(self.CHANNELS))
+                     if norms[ch] > 1e-12 or (self.cfg.lmi.definition2_rows and self.rows_of[ch])]
+            coupled = tuple(ch for ch in carry if norms[ch] >= couple_threshold)
+            singles = tuple((ch,) for ch in carry if ch not in coupled)
+            groups = ((coupled,) if coupled else ()) + singles
+            zero = [ch for ch in range(len(self.CHANNELS)) if ch not in carry]
+            q0 = np.zeros((STATE_DIM, STATE_DIM))
+            r0 = np.zeros((ACTION_DIM, STATE_DIM))
+            solver_time, iters, status, beta = 0.0, 0, "Solved", 0.0
+            if groups:
+                prob = self._problem(groups)
+                kind, z, solver_time, iters, status = self._run(prob, x, e_star, tau_rem, limit)
+                if z is None:
+                    return SolveResult(kind, None, math.inf, time.perf_counter() - t0, solver_time, iters, status)
+                for gi, group in enumerate(groups):
+                    states = [st_ for ch in group for st_ in self.CHANNELS[ch]]
+                    acts = [self.ACTIONS[ch] for ch in group]
+                    q0[np.ix_(states, states)] = _Svec(len(states)).mat(z[prob.var[gi]["q"]])
+                    r0[np.ix_(acts, states)] = z[prob.var[gi]["r"]].reshape(len(acts), len(states))
+                beta = float(z[prob.ib])
+            for ch in zero:
+                blk = self._zero_block(ch)
+                if blk is None:
+                    return SolveResult("infeasible", None, math.inf, time.perf_counter() - t0, solver_time, iters,
+                                       f"channel {ch} has no solution")
+                states = list(self.CHANNELS[ch])
+                q0[np.ix_(states, states)] = blk[0]
+                r0[np.ix_([self.ACTIONS[ch]], states)] = blk[1]
+            # undo the attitude rotation, the normalisation and the frame change
+            rot = np.eye(STATE_DIM)
+            rot[1:4, 1:4] = o
+            rot[7:10, 7:10] = o
+            rot_u = np.eye(ACTION_DIM)
+            rot_u[3:6, 3:6] = o
+            q_can = rot.T @ (self.N[:, None] * q0 * self.N[None, :]) @ rot
+            r_can = rot_u.T @ (self.M[:, None] * r0 * self.N[None, :]) @ rot
+            Q = big_s.T @ q_can @ big_s
+            R = big_u.T @ r_can @ big_s
+            Q = 0.5 * (Q + Q.T)
+            F = np.linalg.solve(Q, R.T).T
+            lim2 = np.diag(self.M ** 2)
+            Tm = 0.5 * (F @ Q @ F.T + lim2)
+            gain = Gain(Q=Q, R=R, T=0.5 * (Tm + Tm.T), s=s.copy(), tick=tick, beta=beta)
+        except Exception as err:  # noqa: BLE001 - the control path must never see an exception
             return SolveResult("error", None, math.inf, time.perf_counter() - t0, 0.0, detail=repr(err))
-        status = str(sol.status)
-        solver_time = float(sol.solve_time)
-        z = np.asarray(sol.x)
-        if status in ("PrimalInfeasible", "DualInfeasible", "AlmostPrimalInfeasible", "AlmostDualInfeasible"):
-            return SolveResult("infeasible", None, math.inf, time.perf_counter() - t0, solver_time,
-                               int(sol.iterations), status)
-        if status == "MaxTime":
-            return SolveResult("timeout", None, math.inf, time.perf_counter() - t0, solver_time,
-                               int(sol.iterations), status)
-        if status not in ("Solved", "AlmostSolved") or not np.all(np.isfinite(z)):
-            return SolveResult("numerical", None, math.inf, time.perf_counter() - t0, solver_time,
-                               int(sol.iterations), status)
-        q0 = np.zeros((STATE_DIM, STATE_DIM))
-        r0 = np.zeros((ACTION_DIM, STATE_DIM))
-        t0m = np.zeros((ACTION_DIM, ACTION_DIM))
-        for bi, ch in enumerate(self.channels):
-            v = self._var[bi]
-            idx = list(ch.states)
-            q0[np.ix_(idx, idx)] = _Svec(len(idx)).mat(z[v["q"]])
-            r0[ch.action, idx] = z[v["r"]]
-            t0m[ch.action, ch.action] = z[v["t"]][0]
-        Q0 = self.N[:, None] * q0 * self.N[None, :]
-        R0 = self.M[:, None] * r0 * self.N[None, :]
-        T0 = self.M[:, None] * t0m * self.M[None, :]
-        Q = big_s.T @ Q0 @ big_s
-        R = big_u.T @ R0 @ big_s
-        Tm = big_u.T @ T0 @ big_u
-        beta = float(z[self.ib])
-        gain = Gain(Q=Q, R=R, T=Tm, s=s.copy(), tick=tick, beta=beta)
-        return SolveResult("solved", gain, beta, time.perf_counter() - t0, solver_time, int(sol.iterations), status)
+        return SolveResult("solved", gain, beta, time.perf_counter() - t0, solver_time, iters, status)

@@ -58,10 +58,17 @@ def rotation_rpy(roll: float, pitch: float, yaw: float) -> np.ndarray:
 
 @dataclass(frozen=True)
 class TeacherModel:
-    """The paper's real-time model ``(A(s(k)), B)`` at sampling period ``period`` (s)."""
+    """The paper's real-time model ``(A(s(k)), B(s(k)))`` at sampling period ``period`` (s).
+
+    ``discretization="euler"`` is the paper's: positions integrate the velocity of the previous step,
+    ``B`` acts on velocities only. ``"zoh"`` is the exact sampled model of the double integrators under
+    an acceleration held over the step: ``h <- h + T vz + T^2/2 a_z`` and
+    ``rpy <- rpy + T R w + T^2/2 R a_w`` (same ``A``).
+    """
 
     period: float
     rotate: bool = True
+    discretization: str = "euler"
 
     def rotation(self, s: np.ndarray) -> np.ndarray:
         """``R(roll, pitch, yaw)`` of the *state* ``s`` (not the error); identity if ``rotate`` is off."""
@@ -76,15 +83,20 @@ class TeacherModel:
         a[RPY, OMEGA] = self.period * self.rotation(s)
         return a
 
-    def B(self) -> np.ndarray:
-        """``B`` (10x6): ``v <- T a_v``, ``w <- T a_w``."""
+    def B(self, s: np.ndarray | None = None) -> np.ndarray:
+        """``B(s)`` (10x6): ``v <- T a_v``, ``w <- T a_w`` (plus ``T^2/2`` on h and rpy for ``zoh``)."""
+        t = self.period
         b = np.zeros((STATE_DIM, ACTION_DIM))
-        b[VEL, 0:3] = self.period * np.eye(3)
-        b[OMEGA, 3:6] = self.period * np.eye(3)
+        b[VEL, 0:3] = t * np.eye(3)
+        b[OMEGA, 3:6] = t * np.eye(3)
+        if self.discretization == "zoh":
+            b[I_H, 2] = 0.5 * t * t
+            r = self.rotation(s) if s is not None else np.eye(3)
+            b[RPY, 3:6] = 0.5 * t * t * r
         return b
 
     def frame(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Orthogonal ``(S, U)`` with ``A(s) = S' A(0) S`` and ``B = S' B U``.
+        """Orthogonal ``(S, U)`` with ``A(s) = S' A(0) S`` and ``B(s) = S' B(0) U``.
 
         ``S`` rotates the angular-velocity block by ``R(s)``, ``U`` the angular-acceleration block. A patch
         ``(Q0, R0, T0)`` for the attitude-free model maps to ``(S' Q0 S, U' R0 S, U' T0 U)`` at ``s``: the
@@ -232,6 +244,8 @@ class ModelConfig:
 
     period: float = spec(0.02, gt=0.0, le=0.1, doc="T, s: sampling period of the model (= the control period)")
     rotate: bool = spec(True, doc="use R(roll, pitch, yaw) of s(k) in A; false: identity (for studies only)")
+    discretization: str = spec("euler", choices=("euler", "zoh"),
+                               doc="euler: the paper's B; zoh: exact sampled double integrators (T^2/2 on h, rpy)")
 
 
 @dataclass
@@ -281,6 +295,8 @@ class LmiConfig:
                             doc="LMI 4: 'schur' [[1, e^'], [e^, Q]] >= 0 (exact); 'paper' Q - n diag^2(e^) > 0")
     certify: str = spec("robust", choices=("theorem1", "nominal", "robust"),
                         doc="certified = the five LMIs, plus Definition 2 on the nominal model or under Assumption 1")
+    mismatch: str = spec("any", choices=("any", "actuated"),
+                         doc="robust check: Assumption 1 as stated, or the mismatch is an acceleration error (range of B)")
     definition2_rows: bool = spec(False, doc="add Definition 2 (i), (iii) as rows on the ellipsoid to the solve")
     margin: float = spec(1e-6, ge=0.0, le=1e-2, doc="strictness: each LMI >= margin I (normalised units)")
     containment_margin: float = spec(1e-3, ge=0.0, lt=0.5, doc="certified only if e^' P e^ <= 1 - this")
@@ -360,7 +376,8 @@ class TeacherConfig:
 
     # --- derived objects ---
     def teacher_model(self) -> TeacherModel:
-        return TeacherModel(period=self.model.period, rotate=self.model.rotate)
+        return TeacherModel(period=self.model.period, rotate=self.model.rotate,
+                            discretization=self.model.discretization)
 
     def teacher_sets(self) -> TeacherSets:
         s = self.sets
@@ -388,3 +405,36 @@ def resolve_profile(path_or_profile: str | Path | None) -> Path:
 def load_teacher_config(path_or_profile: str | Path | None = None, overrides: dict | None = None) -> TeacherConfig:
     """Load and validate a teacher profile (path or name; default: ``config/teacher.yaml``)."""
     return load_yaml(TeacherConfig, resolve_profile(path_or_profile), overrides)
+
+
+# --------------------------------------------------------------------------------------------
+# What the teacher hands to the coordinator every tick
+# --------------------------------------------------------------------------------------------
+
+@dataclass
+class TeacherAction:
+    """The teacher's candidate for one tick (``a_HA = F_k (e - e*)``, in A).
+
+    ``certified`` is True only while the acting gain passed :func:`teacher.check_certificate` for the
+    state its patch started from (or was adopted at); ``level`` names where the gain came from:
+    ``solve`` (solved at this trigger), ``presolved`` (the solve-ahead worker's, checked here),
+    ``last_verified``, ``default``, ``adopted`` (a background solve taken over mid-patch),
+    ``best_uncertified:<origin>`` (no full certificate: the verified gain whose ellipsoid is closest to
+    containing the state) or ``standstill`` (no verified gain). ``age_ticks`` is the current tick minus
+    the tick of the state the gain was solved for.
+    """
+
+    action: np.ndarray
+    certified: bool
+    patch_active: bool
+    patch_start: int | None
+    age_ticks: int
+    level: str
+    e_star: np.ndarray
+    tick: int = 0
+    reason: str = ""
+    robust: bool = False
+    first_action: bool = False
+    value: float = math.nan          # V = e^' P_k e^ of the current state in the patch's ellipsoid
+    clipped: bool = False            # the action was clipped into A (only possible uncertified)
+    patch_id: int = 0
