@@ -189,7 +189,8 @@ def test_icy_patch_contacts_use_ice_friction(wild: w.World, wild_model: mujoco.M
     cfg = g.load_robot_config()
     patch = wild.icy_patches[0]
     ice = wild_model.geom(patch.name)
-    assert ice.friction[0] == pytest.approx(0.1) and ice.priority[0] > g.FOOT_PRIORITY
+    mu_ice = w.load_world_config("wild").icy_patches.friction
+    assert mu_ice < 0.5 and ice.friction[0] == pytest.approx(mu_ice) and ice.priority[0] > g.FOOT_PRIORITY
     # the ice top is flush with the levelled ground around it
     cx, cy = patch.center
     hx, hy = patch.half_size
@@ -206,7 +207,7 @@ def test_icy_patch_contacts_use_ice_friction(wild: w.World, wild_model: mujoco.M
     on_ice = [c for c in data.contact[:data.ncon] if {c.geom1, c.geom2} & feet and ice.id in (c.geom1, c.geom2)]
     assert len(on_ice) >= 4
     for c in on_ice:
-        assert c.friction[0] == pytest.approx(0.1)
+        assert c.friction[0] == pytest.approx(mu_ice)
         np.testing.assert_allclose(c.solref, [0.005, 1.0])
 
 

@@ -45,11 +45,12 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.sparse as sp
 
-from rtl_locomotion.teacher_model import (ACTION_DIM, I_H, I_PITCH, I_ROLL, OMEGA, STATE_DIM, VEL, TeacherConfig,
-                                          TeacherModel, TeacherSets, load_teacher_config, tau_min)
+from rtl_locomotion.teacher_model import (ACTION_DIM, I_H, I_PITCH, I_ROLL, OMEGA, STATE_DIM, VEL, TeacherAction,
+                                          TeacherConfig, TeacherModel, TeacherSets, load_teacher_config, tau_min)
 
-__all__ = ["PatchLMI", "SolveResult", "Gain", "CertificateCheck", "check_certificate", "Teacher", "TeacherAction",
-           "load_teacher_config", "tau_min"]
+__all__ = ["PatchLMI", "ReducedPatchLMI", "make_solver", "SolveResult", "Gain", "CertificateCheck",
+           "check_certificate", "definition2", "SolveAheadWorker", "Teacher", "TeacherAction", "load_teacher_config",
+           "tau_min"]
 
 log = logging.getLogger("rtl.teacher")
 
@@ -432,11 +433,14 @@ class PatchLMI:
         csc = sp.csc_matrix((self.A_dense.ravel()[self._flat], (rows, cols)), shape=self.A_dense.shape)
         csc.sort_indices()
         self._csc = csc
-        # objective: beta (or -t) + mu/2 |z_QRT|^2
+        # objective: beta (or -t) - mu tr(Q~) + mu/2 (|R~|^2 + |T~|^2 + 0.01 |Q~|^2), as the reduced form
         self.q = np.zeros(nz)
         self.q[self.ib] = -1.0 if self.paper_form else 1.0
         mu = cfg.lmi.regularization
+        qidx = np.arange(self.iq.start, self.iq.stop)
+        self.q[qidx[self.sq.r == self.sq.c]] = -mu
         pdiag = np.full(nz, mu)
+        pdiag[self.iq] = 0.01 * mu
         pdiag[self.ib] = 0.0
         self.P = sp.diags(pdiag).tocsc()
         self.settings = clarabel.DefaultSettings()
@@ -484,8 +488,9 @@ class PatchLMI:
         return True
 
     def solve(self, s: np.ndarray, e: np.ndarray, e_star: np.ndarray, tau_rem: int | None = None,
-              tick: int = 0, time_limit_s: float | None = None) -> SolveResult:
-        """Solve the patch for state ``s`` (its A(s)), error ``e`` and centre ``e*``; never raises."""
+              tick: int = 0, time_limit_s: float | None = None, couple_threshold: float = 0.0) -> SolveResult:
+        """Solve the patch for state ``s`` (its A(s)), error ``e`` and centre ``e*``; never raises.
+        (``couple_threshold`` is accepted for a common signature and ignored: everything is coupled.)"""
         t0 = time.perf_counter()
         tau_rem = self.cfg.patch.tau if tau_rem is None else tau_rem
         try:
@@ -906,3 +911,481 @@ class ReducedPatchLMI:
         except Exception as err:  # noqa: BLE001 - the control path must never see an exception
             return SolveResult("error", None, math.inf, time.perf_counter() - t0, 0.0, detail=repr(err))
         return SolveResult("solved", gain, beta, time.perf_counter() - t0, solver_time, iters, status)
+
+
+def make_solver(cfg: TeacherConfig) -> "ReducedPatchLMI | PatchLMI":
+    """The exact reduced problem where it applies (fast), else the full 10-state problem."""
+    ok, _ = ReducedPatchLMI.applicable(cfg)
+    return ReducedPatchLMI(cfg) if ok else PatchLMI(cfg)
+
+
+# --------------------------------------------------------------------------------------------
+# The solve-ahead worker
+# --------------------------------------------------------------------------------------------
+
+@dataclass
+class _Request:
+    kind: str                    # "ahead" (a trigger that may come) | "adopt" (the active, uncertified patch)
+    tick: int
+    s: np.ndarray
+    e: np.ndarray
+    e_star: np.ndarray
+    tau_rem: int
+    pid: int = 0
+    couple_threshold: float = 0.0
+    time_limit_s: float = 0.1
+
+
+def _worker_process_main(cfg: TeacherConfig, conn) -> None:  # noqa: ANN001 - multiprocessing connection
+    """Child process: latest request wins; one result per solved request."""
+    solver = make_solver(cfg)
+    while True:
+        try:
+            req = conn.recv()
+            while conn.poll():
+                req = conn.recv()
+        except (EOFError, OSError):
+            return
+        if req is None:
+            return
+        res = solver.solve(req.s, req.e, req.e_star, req.tau_rem, req.tick, time_limit_s=req.time_limit_s,
+                           couple_threshold=req.couple_threshold)
+        try:
+            conn.send((req, res))
+        except (BrokenPipeError, OSError):
+            return
+
+
+class SolveAheadWorker:
+    """Keeps solving patches away from the control path; the latest request replaces a waiting one.
+
+    ``mode``: ``thread`` (background thread), ``process`` (child process: no GIL contention),
+    ``inline`` (solved inside :meth:`submit`: deterministic, for tests and fast loops) or ``off``.
+    :meth:`poll` never blocks.
+    """
+
+    def __init__(self, cfg: TeacherConfig, mode: str) -> None:
+        self.mode = mode
+        self.cfg = cfg
+        self._results: list[tuple[_Request, SolveResult]] = []
+        self._lock = threading.Lock()
+        self._pending: _Request | None = None
+        self.busy = False
+        self._closed = False
+        if mode == "inline":
+            self._solver = make_solver(cfg)
+        elif mode == "thread":
+            self._solver = make_solver(cfg)
+            self._cv = threading.Condition(self._lock)
+            self._thread = threading.Thread(target=self._run_thread, name="rtl-teacher-worker", daemon=True)
+            self._thread.start()
+        elif mode == "process":
+            import multiprocessing as mp
+
+            ctx = mp.get_context("spawn")
+            self._conn, child = ctx.Pipe()
+            self._proc = ctx.Process(target=_worker_process_main, args=(cfg, child), daemon=True,
+                                     name="rtl-teacher-worker")
+            self._proc.start()
+            self._in_flight = 0
+
+    def submit(self, req: _Request) -> None:
+        if self._closed or self.mode == "off":
+            return
+        if self.mode == "inline":
+            res = self._solver.solve(req.s, req.e, req.e_star, req.tau_rem, req.tick,
+                                     time_limit_s=req.time_limit_s, couple_threshold=req.couple_threshold)
+            self._results.append((req, res))
+        elif self.mode == "thread":
+            with self._cv:
+                self._pending = req
+                self._cv.notify()
+        elif self.mode == "process":
+            try:
+                self._conn.send(req)
+                self._in_flight += 1
+            except (BrokenPipeError, OSError):
+                self._closed = True
+
+    def _run_thread(self) -> None:
+        while True:
+            with self._cv:
+                while self._pending is None and not self._closed:
+                    self._cv.wait()
+                if self._closed:
+                    return
+                req, self._pending = self._pending, None
+                self.busy = True
+            res = self._solver.solve(req.s, req.e, req.e_star, req.tau_rem, req.tick,
+                                     time_limit_s=req.time_limit_s, couple_threshold=req.couple_threshold)
+            with self._cv:
+                self._results.append((req, res))
+                self.busy = False
+
+    @property
+    def idle(self) -> bool:
+        """No request waiting or being solved."""
+        if self.mode == "thread":
+            with self._lock:
+                return self._pending is None and not self.busy
+        if self.mode == "process":
+            return self._in_flight <= 0
+        return True
+
+    def poll(self) -> list[tuple[_Request, SolveResult]]:
+        if self.mode == "process" and not self._closed:
+            try:
+                while self._conn.poll():
+                    self._results.append(self._conn.recv())
+                    self._in_flight = 0          # requests are coalesced: any result means caught up
+            except (EOFError, OSError):
+                self._closed = True
+        with self._lock:
+            out, self._results = self._results, []
+        return out
+
+    def close(self) -> None:
+        if self._closed:
+            return
+        self._closed = True
+        if self.mode == "thread":
+            with self._cv:
+                self._cv.notify_all()
+            self._thread.join(timeout=2.0)
+        elif self.mode == "process":
+            try:
+                self._conn.send(None)
+            except (BrokenPipeError, OSError):
+                pass
+            self._proc.join(timeout=2.0)
+            if self._proc.is_alive():
+                self._proc.terminate()
+            self._conn.close()
+
+
+# --------------------------------------------------------------------------------------------
+# The teacher
+# --------------------------------------------------------------------------------------------
+
+@dataclass
+class _Patch:
+    pid: int
+    start: int
+    end: int
+    e_star: np.ndarray
+    gain: Gain | None
+    F: np.ndarray | None
+    P: np.ndarray | None
+    certified: bool
+    robust: bool
+    level: str
+    reason: str
+    acted: bool = False
+    adopt_pending: bool = False
+
+
+LEVELS = ("solve", "presolved", "last_verified", "default", "adopted")
+
+
+class Teacher:
+    """HA-Teacher: certified real-time patches with a fallback chain; never raises in the control path.
+
+    Per tick call :meth:`step` (``e = s - s_d``, ``s``, tick) and act on :attr:`TeacherAction.action`:
+    it runs the same :class:`~rtl_locomotion.coordinator.PatchSchedule` as the coordinator, starts a
+    patch at a trigger (:meth:`on_trigger`), returns ``F_k (e - e*)`` inside a patch and, outside one, the
+    action of a patch that would start now (what a replaced student gets). :meth:`observe` feeds the
+    solve-ahead worker (``step`` does it last unless ``feed=False``). :meth:`close` stops the worker.
+
+    At a trigger the gain is chosen in this order, each candidate checked at the actual ``A(s(k))``,
+    ``e(k)`` by :func:`check_certificate`: a solve for this very state within ``solver.trigger_budget_s``
+    (age 0); the worker's latest patch carried to this attitude; the last verified gain; the verified
+    default gain. The first that certifies acts. If none does, the LMI-verified candidate whose
+    ellipsoid comes closest to containing the state acts *uncertified* (the worker then solves the
+    exact problem in the background and the patch adopts it as soon as it certifies the current
+    state); with no verified gain at all, a conservative stand-still action. Every case is counted.
+    """
+
+    def __init__(self, cfg: TeacherConfig | None = None) -> None:
+        from rtl_locomotion.coordinator import PatchSchedule  # solver-free module; import here avoids a cycle
+
+        self.cfg = cfg or load_teacher_config()
+        self.model = self.cfg.teacher_model()
+        self.sets = self.cfg.teacher_sets()
+        self.tau = int(self.cfg.patch.tau)
+        self.schedule = PatchSchedule(self.sets, self.tau, self.cfg.early_handback)
+        self.counters: Counter[str] = Counter()
+        self.first_action_ages: list[int] = []
+        self.trigger_solve_times: list[float] = []
+        self.check_times: list[float] = []
+        self.startup_warning = ""
+        self._solver = make_solver(self.cfg)
+        self.default_gain = self._make_default()
+        self.last_verified: Gain | None = None
+        self.at_hand: Gain | None = None
+        self._patch: _Patch | None = None
+        self._pid = 0
+        self._e_prev: np.ndarray | None = None
+        self._tick = 0
+        self.worker = SolveAheadWorker(self.cfg, self.cfg.worker.mode)
+
+    # --- helpers ---------------------------------------------------------------------------
+    def _make_default(self) -> Gain | None:
+        """The verified default gain: the largest certified ellipsoid of each channel (state 0)."""
+        z = np.zeros(STATE_DIM)
+        res = self._solver.solve(z, z, z, self.tau, tick=-1, time_limit_s=10.0)
+        if res.gain is None:
+            self.startup_warning = f"no default gain ({res.status}: {res.detail})"
+            log.warning("HA-Teacher: %s; fallbacks end at the stand-still action", self.startup_warning)
+            return None
+        chk = check_certificate(res.gain, self.model.A(z), self.model.B(z), z, z, self.tau, self.cfg, self.sets)
+        if not chk.lmi_ok:
+            self.startup_warning = f"default gain failed its check ({chk.failed()})"
+            log.warning("HA-Teacher: %s", self.startup_warning)
+            return None
+        res.gain.origin = "default"
+        return res.gain
+
+    def _check(self, gain: Gain, e: np.ndarray, s: np.ndarray, e_star: np.ndarray, tau_rem: int) -> CertificateCheck:
+        carried = gain.carried_to(self.model, s) if self.model.rotate else gain
+        chk = check_certificate(carried, self.model.A(s), self.model.B(s), e, e_star, tau_rem, self.cfg, self.sets)
+        self.check_times.append(chk.elapsed_s)
+        if len(self.check_times) > 10000:
+            del self.check_times[:5000]
+        chk.gain = carried  # type: ignore[attr-defined]
+        return chk
+
+    def standstill(self, e: np.ndarray, s: np.ndarray) -> np.ndarray:
+        """Conservative stand-still: hold height and attitude, stop moving (clipped into A)."""
+        c = self.cfg.standstill
+        e = np.nan_to_num(np.asarray(e, dtype=float), nan=0.0, posinf=0.0, neginf=0.0)
+        s = np.nan_to_num(np.asarray(s, dtype=float), nan=0.0, posinf=0.0, neginf=0.0)
+        if e.shape != (STATE_DIM,) or s.shape != (STATE_DIM,):
+            return np.zeros(ACTION_DIM)
+        a = np.zeros(ACTION_DIM)
+        a[0:3] = -c.kd_v * s[VEL]
+        a[2] += -c.kp_h * e[I_H]
+        a[3] = -c.kp_rp * s[I_ROLL] - c.kd_w * s[OMEGA][0]
+        a[4] = -c.kp_rp * s[I_PITCH] - c.kd_w * s[OMEGA][1]
+        a[5] = -c.kd_w * e[OMEGA][2]
+        return self.sets.clip_action(a)
+
+    # --- public API ------------------------------------------------------------------------
+    def step(self, e: np.ndarray, s: np.ndarray, tick: int, feed: bool = True) -> TeacherAction:
+        """Schedule, trigger and act for one tick (see the class docstring). Never raises."""
+        try:
+            e = np.asarray(e, dtype=float).reshape(-1)
+            s = np.asarray(s, dtype=float).reshape(-1)
+            self._tick = int(tick)
+            valid = e.shape == (STATE_DIM,) and s.shape == (STATE_DIM,) and bool(np.all(np.isfinite(e))
+                                                                                 and np.all(np.isfinite(s)))
+            self._poll(e, s, tick, valid)
+            ev = self.schedule.update(tick, e if e.shape == (STATE_DIM,) else np.full(STATE_DIM, np.nan))
+            if not valid:
+                self.counters["invalid_state"] += 1
+                return self._standstill_action(e, s, tick, "state_invalid")
+            if ev.new_patch:
+                self.on_trigger(e, s, tick, ev.reason)
+            elif ev.mode != "teacher" and self._patch is not None:
+                self._patch = None
+            out = self.act(e, s, tick)
+            if feed:
+                self.observe(e, s, tick)
+            return out
+        except Exception as err:  # noqa: BLE001 - never an exception in the control path
+            self.counters["exception"] += 1
+            log.exception("HA-Teacher step failed: %s", err)
+            return self._standstill_action(e, s, tick, f"exception: {err!r}")
+
+    def on_trigger(self, e: np.ndarray, s: np.ndarray, tick: int, reason: str = "trigger") -> None:
+        """Start a patch at this tick: centre ``e* = chi e(k)``, gain by the chain in the class docstring."""
+        cfg = self.cfg
+        e = np.asarray(e, dtype=float)
+        s = np.asarray(s, dtype=float)
+        e_star = cfg.patch.chi * e
+        self._pid += 1
+        self.counters["triggers"] += 1
+        cands: list[tuple[str, CertificateCheck]] = []
+        chosen: tuple[str, CertificateCheck] | None = None
+        budget = cfg.solver.trigger_budget_s
+        if budget > 0.0:
+            res = self._solver.solve(s, e, e_star, self.tau, tick, time_limit_s=budget,
+                                     couple_threshold=cfg.solver.trigger_couple_threshold)
+            self.trigger_solve_times.append(res.solve_time_s)
+            self.counters[f"trigger_solve_{res.status}"] += 1
+            if res.gain is not None:
+                chk = self._check(res.gain, e, s, e_star, self.tau)
+                cands.append(("solve", chk))
+                if chk.certified:
+                    chosen = cands[-1]
+                elif not chk.lmi_ok:
+                    self.counters["trigger_solve_unverified"] += 1
+        for level, gain in (("presolved", self.at_hand), ("last_verified", self.last_verified),
+                            ("default", self.default_gain)):
+            if chosen is not None:
+                break
+            if gain is None:
+                continue
+            chk = self._check(gain, e, s, e_star, self.tau)
+            cands.append((level, chk))
+            if chk.certified:
+                chosen = cands[-1]
+        if chosen is not None:
+            level, chk = chosen
+            certified = True
+        else:
+            verified = [c for c in cands if c[1].lmi_ok]
+            if verified:
+                level0, chk = min(verified, key=lambda c: c[1].level)
+                level = f"best_uncertified:{level0}"
+            else:
+                level, chk = "standstill", None  # type: ignore[assignment]
+            certified = False
+        gain = getattr(chk, "gain", None) if chk is not None else None
+        if gain is not None:
+            gain = Gain(Q=gain.Q, R=gain.R, T=gain.T, s=gain.s, tick=gain.tick, beta=gain.beta, origin=level)
+        self._patch = _Patch(pid=self._pid, start=int(tick), end=int(tick) + self.tau, e_star=e_star, gain=gain,
+                             F=gain.F if gain is not None else None, P=gain.P if gain is not None else None,
+                             certified=certified, robust=bool(chk.robust_ok) if chk is not None else False,
+                             level=level, reason=reason)
+        self.counters[f"level_{level.split(':')[0]}"] += 1
+        self.counters["certified_patches" if certified else "uncertified_patches"] += 1
+        if certified:
+            self.last_verified = gain
+        elif self.worker.mode != "off":
+            self._request_adopt(e, s, tick)
+
+    def act(self, e: np.ndarray, s: np.ndarray, tick: int) -> TeacherAction:
+        """The action of the active patch, or (no patch) of a patch that would start now."""
+        e = np.asarray(e, dtype=float)
+        s = np.asarray(s, dtype=float)
+        p = self._patch
+        if p is None:
+            return self._standby(e, s, tick)
+        if p.F is None:
+            a, value = self.standstill(e, s), math.nan
+        else:
+            e_hat = e - p.e_star
+            a = p.F @ e_hat
+            value = float(e_hat @ p.P @ e_hat)
+        clipped = not self.sets.in_A(a)
+        if clipped:
+            a = self.sets.clip_action(a)
+            self.counters["clipped_ticks"] += 1
+        age = int(tick - p.gain.tick) if p.gain is not None else -1
+        first = not p.acted
+        if first:
+            p.acted = True
+            self.first_action_ages.append(age)
+            self.counters[f"first_age_{min(age, 5) if age >= 0 else 'none'}"] += 1
+        self.counters["certified_ticks" if p.certified else "uncertified_ticks"] += 1
+        return TeacherAction(action=a, certified=p.certified, patch_active=True, patch_start=p.start, age_ticks=age,
+                             level=p.level, e_star=p.e_star.copy(), tick=int(tick), reason=p.reason,
+                             robust=p.robust, first_action=first, value=value, clipped=clipped, patch_id=p.pid)
+
+    def observe(self, e: np.ndarray, s: np.ndarray, tick: int) -> None:
+        """Feed the solve-ahead worker with the latest state (cheap unless a solve is needed)."""
+        if self.worker.mode == "off":
+            return
+        e = np.asarray(e, dtype=float)
+        s = np.asarray(s, dtype=float)
+        if e.shape != (STATE_DIM,) or not np.all(np.isfinite(e)) or not np.all(np.isfinite(s)):
+            return
+        prev, self._e_prev = self._e_prev, e.copy()
+        p = self._patch
+        if p is not None and not p.certified:
+            if not p.adopt_pending:
+                self._request_adopt(e, s, tick)
+            return
+        e_pred = e + (e - prev) if (self.cfg.worker.predict and prev is not None) else e
+        if not self.worker.idle:
+            return
+        if self.at_hand is not None:
+            chk = self._check(self.at_hand, e_pred, s, self.cfg.patch.chi * e_pred, self.tau)
+            if chk.certified:
+                return
+        self.counters["worker_requests"] += 1
+        self.worker.submit(_Request("ahead", int(tick), s.copy(), e_pred, self.cfg.patch.chi * e_pred, self.tau,
+                                    couple_threshold=0.0, time_limit_s=self.cfg.solver.time_limit_s))
+
+    def close(self) -> None:
+        """Stop the worker (idempotent)."""
+        self.worker.close()
+
+    def __enter__(self) -> "Teacher":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def status(self) -> dict[str, object]:
+        """Counters and gain-age statistics (for status messages and reports)."""
+        ages = np.array(self.first_action_ages) if self.first_action_ages else np.zeros(0)
+        return {"counters": dict(self.counters), "patches": len(ages),
+                "age0_fraction": float(np.mean(ages == 0)) if ages.size else math.nan,
+                "age_max": int(ages.max()) if ages.size else -1,
+                "default_gain": self.default_gain is not None, "warning": self.startup_warning}
+
+    # --- internals -------------------------------------------------------------------------
+    def _request_adopt(self, e: np.ndarray, s: np.ndarray, tick: int) -> None:
+        p = self._patch
+        if p is None:
+            return
+        p.adopt_pending = True
+        self.counters["adopt_requests"] += 1
+        self.worker.submit(_Request("adopt", int(tick), s.copy(), e.copy(), p.e_star.copy(), max(p.end - tick, 1),
+                                    pid=p.pid, couple_threshold=0.0, time_limit_s=self.cfg.solver.time_limit_s))
+
+    def _poll(self, e: np.ndarray, s: np.ndarray, tick: int, valid: bool) -> None:
+        for req, res in self.worker.poll():
+            self.counters[f"worker_{res.status}"] += 1
+            if res.gain is None:
+                if req.kind == "adopt" and self._patch is not None and self._patch.pid == req.pid:
+                    self._patch.adopt_pending = False
+                continue
+            res.gain.origin = req.kind
+            if req.kind == "ahead":
+                self.at_hand = res.gain
+                continue
+            p = self._patch
+            if p is None or p.pid != req.pid:
+                continue
+            p.adopt_pending = False
+            if p.certified or not valid:
+                continue
+            chk = self._check(res.gain, e, s, p.e_star, max(p.end - tick, 1))
+            if chk.certified:
+                g = chk.gain  # type: ignore[attr-defined]
+                p.gain = Gain(Q=g.Q, R=g.R, T=g.T, s=g.s, tick=g.tick, beta=g.beta, origin="adopted")
+                p.F, p.P = p.gain.F, p.gain.P
+                p.certified, p.robust, p.level = True, chk.robust_ok, "adopted"
+                self.last_verified = p.gain
+                self.counters["adopted"] += 1
+
+    def _standby(self, e: np.ndarray, s: np.ndarray, tick: int) -> TeacherAction:
+        e_star = self.cfg.patch.chi * e
+        for level, gain in (("presolved", self.at_hand), ("default", self.default_gain)):
+            if gain is None:
+                continue
+            chk = self._check(gain, e, s, e_star, self.tau)
+            if chk.lmi_ok and (chk.certified or level == "default"):
+                g = chk.gain  # type: ignore[attr-defined]
+                e_hat = e - e_star
+                a = g.F @ e_hat
+                clipped = not self.sets.in_A(a)
+                if clipped:
+                    a = self.sets.clip_action(a)
+                return TeacherAction(action=a, certified=chk.certified, patch_active=False, patch_start=None,
+                                     age_ticks=int(tick - g.tick), level=level, e_star=e_star, tick=int(tick),
+                                     reason="standby", robust=chk.robust_ok, value=chk.level, clipped=clipped)
+        return self._standstill_action(e, s, tick, "standby")
+
+    def _standstill_action(self, e: np.ndarray, s: np.ndarray, tick: int, reason: str) -> TeacherAction:
+        p = self._patch
+        try:
+            a = self.standstill(e, s)
+        except Exception:  # noqa: BLE001
+            a = np.zeros(ACTION_DIM)
+        e_star = p.e_star.copy() if p is not None else np.zeros(STATE_DIM)
+        return TeacherAction(action=a, certified=False, patch_active=p is not None,
+                             patch_start=p.start if p is not None else None, age_ticks=-1, level="standstill",
+                             e_star=e_star, tick=int(tick), reason=reason, patch_id=p.pid if p is not None else 0)

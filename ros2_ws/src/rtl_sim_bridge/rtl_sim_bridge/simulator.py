@@ -57,7 +57,7 @@ class Simulator:
     # -- construction ----------------------------------------------------------------------
     def _build(self, seed: int) -> None:
         self.seed = seed
-        self.world: World = generate_world(self.world_cfg, seed)
+        self.world: World = generate_world(self.world_cfg, seed, robot=self.robot_cfg)
         self.model = mujoco.MjModel.from_xml_string(self.world.mjcf)
         self.data = mujoco.MjData(self.model)
         m = self.model

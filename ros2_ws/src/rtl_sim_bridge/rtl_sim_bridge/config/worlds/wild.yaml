@@ -68,7 +68,8 @@ icy_patches:
   count: 2
   half_size: [0.3, 0.6]     # m, half side of each rectangle
   lateral_offset: 0.3       # m, max offset of a patch centre from the path
-  friction: 0.1             # sliding friction of the ice (priority 2 beats the feet)
+  friction: 0.3             # sliding friction of the ice (priority 2 beats the feet); measured:
+                            # the trot falls on mu 0.1-0.2 ice and walks on 0.3 (ENGINEERING notes)
   thickness: 0.01           # m, ice box thickness (the ground below is recessed by this)
   blend: 0.3                # m, levelled ring around a patch
 
