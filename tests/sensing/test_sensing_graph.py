@@ -81,5 +81,8 @@ def test_walks_the_wild_course_past_all_waypoints_closed_loop() -> None:
           f"min height {heights.min():.3f} m, last status {last.status}: {last.reason}")
     assert heights.min() > 0.15, "fall"
     assert done and last.done and last.reached == 4, f"reached {last.reached}/4: {last.status} {last.reason}"
+    # Waypoints count as reached on the estimate (within 0.5 m); the true pose may differ by the
+    # leg-odometry drift, which this bounds too (0.3 m over the ~14 m course).
     for w in world.waypoints:
-        assert np.min(np.linalg.norm(poses[:, :2] - np.asarray(w), axis=1)) < 0.6, f"never near waypoint {w}"
+        miss = np.min(np.linalg.norm(poses[:, :2] - np.asarray(w), axis=1))
+        assert miss < 0.5 + 0.3, f"true path never within {miss:.2f} m of waypoint {w}"

@@ -1,0 +1,71 @@
+# HA-Teacher, our default profile (docs/teacher.md explains every choice and shows the measurements).
+# Load with rtl_locomotion.teacher_model.load_teacher_config("default"); coverage: `rtl teacher coverage`.
+#
+# Why these numbers (paper Theorems 1-2; the coverage sweep decides, tau is the price):
+#  * chi / theta: the patch centre e* = chi e(k) takes the state closer to its goal, so e^ = (1-chi) e
+#    is small and fits the patch; theta is as large as Theorem 1 allows (theta + chi eta < 1, 0.005 spare).
+#    Definition 2 (stay in S, end in L) is then checked directly for each patch, not inferred from
+#    the patch box (theta + chi > 1 here, so the patch box alone does not keep e inside S).
+#  * alpha: the slowest decay that certifies the band; smaller alpha shortens Theorem 2's tau_min.
+#  * gamma: the value that makes LMI 5 least demanding for this alpha and kappa.
+#  * kappa: the paper's mismatch bound, kept.
+#  * model.discretization zoh: the exact sampled model of h (and of the attitude): an acceleration
+#    held over the step also moves h by T^2/2 a_z. The paper's Euler model ignores it.
+# Measured (teacher_coverage, 12x12 grid of |e_h|, |e_vx| over S \ L): 100 % certified at zero attitude,
+# 100 % over random roll/pitch/yaw in +-0.2 rad; tau_min = 42.4 -> tau = 43 ticks (0.86 s).
+profile: default
+model:
+  period: 0.02              # T, s: the control period (50 Hz)
+  rotate: true              # A uses R(roll, pitch, yaw) of s(k)
+  discretization: zoh       # euler: the paper's B; zoh: + T^2/2 on h and rpy
+sets:
+  C:                        # safety rows over e = [h, roll, pitch, yaw, vx, vy, vz, wx, wy, wz]
+    - [1, 0, 0, 0, 0, 0, 0, 0, 0, 0]      # |e_h|  <= 0.15 m
+    - [0, 0, 0, 0, 1, 0, 0, 0, 0, 0]      # |e_vx| <= 0.4 m/s
+  c: [0.15, 0.4]
+  D:                        # action rows over a = [a_v (m/s^2), a_w (rad/s^2)]
+    - [1, 0, 0, 0, 0, 0]
+    - [0, 1, 0, 0, 0, 0]
+    - [0, 0, 1, 0, 0, 0]
+    - [0, 0, 0, 1, 0, 0]
+    - [0, 0, 0, 0, 1, 0]
+    - [0, 0, 0, 0, 0, 1]
+  d: [10, 10, 10, 20, 20, 20]
+  eta: 0.7                  # L = {|C e| <= eta c}
+patch:
+  chi: 0.65
+  theta: 0.54               # < 1 - chi eta = 0.545
+  alpha: 0.92
+  kappa: 0.01
+  gamma: 0.1164             # argmax of (alpha - (1 + 1/gamma) kappa) / (1 + gamma)
+  tau: 43                   # >= tau_min = 42.45 (Theorem 2 at epsilon 0.7324)
+  epsilon: 0.7324           # the epsilon that minimises tau_min
+lmi:
+  containment: schur        # LMI 4 as [[1, e^'], [e^, Q]] >= 0 (exact); 'paper': Q - n diag^2(e^) > 0
+  certify: nominal          # certified = five LMIs at A(s(k)) + Definition 2 on the nominal model
+  mismatch: actuated        # robust flag: mismatch = acceleration error (in the range of B)
+  definition2_rows: false
+  margin: 1.0e-6
+  containment_margin: 1.0e-3
+  regularization: 1.0e-3
+  state_scale: [0.15, 0.35, 0.35, 0.35, 0.4, 0.4, 0.4, 1.0, 1.0, 1.0]
+  check_tolerance: 1.0e-12
+solver:
+  max_iter: 60
+  tol_gap: 1.0e-6
+  tol_feas: 1.0e-7
+  time_limit_s: 0.1         # background solves
+  trigger_budget_s: 0.008   # the solve at the trigger tick itself (age 0) must finish within this
+  trigger_couple_threshold: 0.0
+worker:
+  mode: thread              # thread | process | inline | off
+  predict: true
+early_handback:
+  enabled: false            # event-triggered early hand-back (documented option, off)
+  min_ticks: 5
+  level: 0.8
+standstill:
+  kp_h: 50.0
+  kd_v: 5.0
+  kp_rp: 50.0
+  kd_w: 10.0

@@ -1,0 +1,59 @@
+# HA-Teacher with the paper's literal numbers (Section IV-C, Theorems 1-2; REFERENCE §2).
+# Measured coverage (teacher_coverage, same grid as the default profile): see docs/teacher.md;
+# with the containment LMI as the paper writes it, Q - n diag^2(e^) > 0, 0 % of S \ L is certified.
+profile: paper
+model:
+  period: 0.02
+  rotate: true
+  discretization: euler
+sets:
+  C:
+    - [1, 0, 0, 0, 0, 0, 0, 0, 0, 0]
+    - [0, 0, 0, 0, 1, 0, 0, 0, 0, 0]
+  c: [0.15, 0.4]
+  D:
+    - [1, 0, 0, 0, 0, 0]
+    - [0, 1, 0, 0, 0, 0]
+    - [0, 0, 1, 0, 0, 0]
+    - [0, 0, 0, 1, 0, 0]
+    - [0, 0, 0, 0, 1, 0]
+    - [0, 0, 0, 0, 0, 1]
+  d: [10, 10, 10, 20, 20, 20]
+  eta: 0.7
+patch:
+  chi: 0.15
+  theta: 0.85
+  alpha: 0.8
+  kappa: 0.01
+  gamma: 1.0
+  tau: 10                   # Theorem 2: tau_min = 7.05 at epsilon 1
+  epsilon: 1.0
+lmi:
+  containment: paper        # Q - n diag^2(e^(k)) > 0, as written in Theorem 1
+  certify: theorem1         # the paper's claim: the five LMIs
+  mismatch: any
+  definition2_rows: false
+  margin: 1.0e-6
+  containment_margin: 1.0e-3
+  regularization: 1.0e-3
+  state_scale: [0.15, 0.35, 0.35, 0.35, 0.4, 0.4, 0.4, 1.0, 1.0, 1.0]
+  check_tolerance: 1.0e-12
+solver:
+  max_iter: 60
+  tol_gap: 1.0e-6
+  tol_feas: 1.0e-7
+  time_limit_s: 0.2
+  trigger_budget_s: 0.008
+  trigger_couple_threshold: 0.0
+worker:
+  mode: thread
+  predict: true
+early_handback:
+  enabled: false
+  min_ticks: 5
+  level: 0.8
+standstill:
+  kp_h: 50.0
+  kd_v: 5.0
+  kp_rp: 50.0
+  kd_w: 10.0
