@@ -20,6 +20,7 @@ ROOT = Path(__file__).resolve().parents[1]
 # section name -> module with run(report); bench_* modules live beside this file.
 SECTIONS = {
     "sim": "bench_sim",
+    "walking": "bench_walking",
     "navigation": "rtl_navigation.bench_navigation",
 }
 
