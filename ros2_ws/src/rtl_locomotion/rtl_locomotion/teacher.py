@@ -95,7 +95,7 @@ class _Svec:
 
 
 def _lambda_min(m: np.ndarray) -> float:
-    return float(np.linalg.eigvalsh(0.5 * (m + m.T))[0])
+    return float(np.linalg.eigvalsh(m, UPLO="L")[0])
 
 
 # --------------------------------------------------------------------------------------------
@@ -166,17 +166,21 @@ def lmi_blocks(Q: np.ndarray, R: np.ndarray, T: np.ndarray, A: np.ndarray, B: np
     cb = sets.C / (sets.theta * sets.c)[:, None]
     db = sets.D / sets.d[:, None]
     a_coef = p.alpha - (1.0 + 1.0 / p.gamma) * p.kappa
+    n, m = Q.shape[0], R.shape[0]
     acl_q = A @ Q + B @ R
-    out = {
-        "schur": np.block([[Q, R.T], [R, T]]),
-        "patch_box": np.eye(len(sets.c)) - cb @ Q @ cb.T,
-        "action_box": np.eye(len(sets.d)) - db @ T @ db.T,
-    }
+    schur = np.empty((n + m, n + m))
+    schur[:n, :n], schur[:n, n:], schur[n:, :n], schur[n:, n:] = Q, R.T, R, T
+    out = {"schur": schur, "patch_box": np.eye(len(sets.c)) - cb @ Q @ cb.T,
+           "action_box": np.eye(len(sets.d)) - db @ T @ db.T}
     if cfg.lmi.containment == "paper":
-        out["containment"] = Q - STATE_DIM * np.diag(e_hat ** 2)
+        out["containment"] = Q - n * np.diag(e_hat ** 2)
     else:
-        out["containment"] = np.block([[np.ones((1, 1)), e_hat[None, :]], [e_hat[:, None], Q]])
-    out["decrease"] = np.block([[a_coef * Q, acl_q.T], [acl_q, Q / (1.0 + p.gamma)]])
+        cont = np.empty((n + 1, n + 1))
+        cont[0, 0], cont[0, 1:], cont[1:, 0], cont[1:, 1:] = 1.0, e_hat, e_hat, Q
+        out["containment"] = cont
+    dec = np.empty((2 * n, 2 * n))
+    dec[:n, :n], dec[:n, n:], dec[n:, :n], dec[n:, n:] = a_coef * Q, acl_q.T, acl_q, Q / (1.0 + p.gamma)
+    out["decrease"] = dec
     return out
 
 
@@ -210,10 +214,17 @@ def definition2(F: np.ndarray, Q: np.ndarray, A: np.ndarray, B: np.ndarray, e_ha
     g = np.linalg.cholesky(0.5 * (Q + Q.T))                      # Q = G G', |x|_P = |G^-1 x|
     ginv = np.linalg.inv(g)
     rho = float(np.linalg.norm(ginv @ acl @ g, 2))
+    actuated = cfg.lmi.mismatch == "actuated"
+    p = len(sets.c)
     xs = np.empty((tau + 1, STATE_DIM))
     xs[0] = e_hat
+    zs = np.empty((tau, p, STATE_DIM)) if actuated else None
+    z = sets.C
     for j in range(tau):
         xs[j + 1] = acl @ xs[j]
+        if zs is not None:
+            zs[j] = z
+            z = z @ acl
     ce = sets.C @ e_star
     rows = np.abs(ce[None, :] + xs[1:] @ sets.C.T)                # (tau, p)
     bounds = np.repeat(sets.c[None, :], tau, axis=0)
@@ -222,29 +233,27 @@ def definition2(F: np.ndarray, Q: np.ndarray, A: np.ndarray, B: np.ndarray, e_ha
     nominal = bool(np.all(rows <= bounds) and np.all(acts <= sets.d[None, :]))
     # robust tube
     sq_rows = np.sqrt(np.maximum(np.einsum("ij,jk,ik->i", sets.C, Q, sets.C), 0.0))
-    pn = np.linalg.norm(xs @ ginv.T, axis=1)                      # |x_j|_P
+    pn = np.sqrt(np.sum((xs @ ginv.T) ** 2, axis=1))              # |x_j|_P
     v0 = float(pn[0] ** 2)
     a = cfg.patch.alpha
     lyap_r = np.sqrt(v0 * a ** np.arange(tau + 1))                # sqrt(alpha^j V0)
     sk = math.sqrt(cfg.patch.kappa)
-    delta = np.zeros(tau + 1)                                     # |d_j|_P bound
+    delta = [0.0] * (tau + 1)                                     # |d_j|_P bound
     r = np.zeros(tau)                                             # |h_j|_P bound
+    pl, ll = pn.tolist(), lyap_r.tolist()
     for j in range(tau):
-        r[j] = sk * min(pn[j] + delta[j], lyap_r[j])
-        delta[j + 1] = rho * delta[j] + r[j]
-    if cfg.lmi.mismatch == "actuated":
+        rj = sk * min(pl[j] + delta[j], ll[j])
+        r[j] = rj
+        delta[j + 1] = rho * delta[j] + rj
+    if zs is not None:
         # h_j = B u_j: row i of d_j is sum_l (C_i Acl^(j-1-l) B) u_l, each term <= r_l sigma_i(j-1-l)
         w = B.T @ np.linalg.solve(Q, B)                           # B' P B
         winv = np.linalg.inv(0.5 * (w + w.T))
-        z = sets.C.copy()
-        sig = np.empty((tau, len(sets.c)))
-        for m in range(tau):
-            y = z @ B
-            sig[m] = np.sqrt(np.maximum(np.einsum("ij,jk,ik->i", y, winv, y), 0.0))
-            z = z @ acl
-        tube = np.stack([np.convolve(r, sig[:, i])[:tau] for i in range(len(sets.c))], axis=1)  # (tau, p)
+        y = zs @ B                                                # (tau, p, m)
+        sig = np.sqrt(np.maximum(np.einsum("tpi,ij,tpj->tp", y, winv, y), 0.0))
+        tube = np.stack([np.convolve(r, sig[:, i])[:tau] for i in range(p)], axis=1)   # (tau, p)
     else:
-        tube = delta[1:, None] * sq_rows[None, :]
+        tube = np.array(delta[1:])[:, None] * sq_rows[None, :]
     worst = np.minimum(rows + tube, np.abs(ce)[None, :] + lyap_r[1:, None] * sq_rows[None, :])
     robust = bool(np.all(worst <= bounds))
     return nominal, robust
