@@ -10,6 +10,9 @@ realise), `/locomotion/model_action`, and `/locomotion/leg_controller/diagnostic
 
 A non-finite, wrongly shaped, out-of-set, missing or stale action is never executed: the model
 acceleration is used instead and the reason is reported in the diagnostics and logged.
+
+Until armed (parameter ``armed``, service `/locomotion/arm`, std_srvs/SetBool) it holds the
+joints at the stand pose; the launcher arms it once the graph passes its health check.
 """
 from __future__ import annotations
 
@@ -27,12 +30,14 @@ from nav_msgs.msg import Odometry  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
+from std_srvs.srv import SetBool  # noqa: E402
 
 from rtl_common.config import ConfigError  # noqa: E402
 from rtl_common.ros import run_node  # noqa: E402
 from rtl_common.ros_convert import accel_stamped, accel_to_array, odom_arrays, seconds_of, stamp_of  # noqa: E402
 from rtl_common.sync import TickGate  # noqa: E402
 from rtl_interfaces.msg import FootContacts, JointCommands  # noqa: E402
+from rtl_locomotion.joint_hold import hold_targets, load_joint_hold_config  # noqa: E402
 from rtl_locomotion.leg_controller import LegController  # noqa: E402
 from rtl_locomotion.locomotion_config import load_locomotion_config  # noqa: E402
 from rtl_locomotion.state import RobotState, quat_to_rpy  # noqa: E402
@@ -60,7 +65,10 @@ class LegControllerNode(Node):
         self.vx_ref = float(self.declare_parameter("default_vx", 0.4).value)
         self.wz_ref = float(self.declare_parameter("default_wz", 0.0).value)
         self.action_wait_s = float(self.declare_parameter("action_wait_s", 0.1).value)
-        self.controller = LegController(self.cfg, load_robot_config())
+        robot = load_robot_config()
+        self.controller = LegController(self.cfg, robot)
+        self.armed = bool(self.declare_parameter("armed", True).value)
+        self.stand = hold_targets(load_joint_hold_config(), robot)
         required = ["joints", "contacts", "state"] + (["action"] if self.action_source == "topic" else [])
         self.gate = TickGate(required, optional=["reference"])
         self._pending_since: float | None = None
@@ -76,12 +84,22 @@ class LegControllerNode(Node):
         self.create_subscription(FootContacts, "/foot_contacts", self._on("contacts"), QOS)
         self.create_subscription(Odometry, self.state_topic, self._on("state"), QOS)
         self.create_subscription(TwistStamped, "/nav/reference", self._on("reference"), QOS)
+        self.create_service(SetBool, "/locomotion/arm", self.on_arm)
         if self.action_source == "topic":
             self.create_subscription(AccelStamped, "/locomotion/action", self._on("action"), QOS)
             self.create_timer(0.01, self._on_wait_timer)
         privileged = " (PRIVILEGED ground truth: tests only)" if "ground_truth" in self.state_topic else ""
         self.get_logger().info(f"state from {self.state_topic}{privileged}, action from {self.action_source}, "
                                f"{self.cfg.stance.solver} stance forces")
+
+    def on_arm(self, req: SetBool.Request, res: SetBool.Response) -> SetBool.Response:
+        """Arm (walk) or disarm (joint hold at the stand pose)."""
+        if req.data and not self.armed:
+            self.controller.reset()
+        self.armed = bool(req.data)
+        self.get_logger().info("armed: walking" if self.armed else "disarmed: joint hold at the stand pose")
+        res.success, res.message = True, "armed" if self.armed else "disarmed"
+        return res
 
     def _on(self, name: str):
         def callback(msg: Any) -> None:
@@ -121,6 +139,13 @@ class LegControllerNode(Node):
             self._try_tick(force=True)
 
     def tick(self, t: float, inputs: dict[str, Any]) -> None:
+        if not self.armed:
+            h = self.stand
+            cmd = JointCommands(name=list(h.names), q=h.q.tolist(), dq=h.dq.tolist(), kp=h.kp.tolist(),
+                                kd=h.kd.tolist(), tau_ff=h.tau_ff.tolist())
+            cmd.header.stamp = stamp_of(t)
+            self.pub_cmd.publish(cmd)
+            return
         joints: JointState = inputs["joints"]
         contacts: FootContacts = inputs["contacts"]
         state = state_from_odom(inputs["state"])

@@ -144,6 +144,7 @@ class CertificateCheck:
     lambda_min: dict[str, float]      # smallest eigenvalue of each LMI (physical units)
     level: float                      # V(k) = e^' Q^-1 e^
     elapsed_s: float
+    lmi_elapsed_s: float = 0.0        # the eigenvalue checks alone
 
     @property
     def theorem1(self) -> bool:
@@ -281,6 +282,7 @@ def check_certificate(gain: Gain, A: np.ndarray, B: np.ndarray, e: np.ndarray, e
             scale = max(1.0, float(np.linalg.norm(m)))
             lam[name] = lmin if lmin > tol * scale else min(lmin, 0.0)
         lmi_ok = all(lam[k] > 0.0 for k in ("schur", "patch_box", "action_box", "decrease"))
+        t_lmi = time.perf_counter() - t0
         level = float(e_hat @ np.linalg.solve(gain.Q, e_hat))
         contained = lam["containment"] > 0.0 and level < 1.0
         nominal = robust = False
@@ -292,7 +294,7 @@ def check_certificate(gain: Gain, A: np.ndarray, B: np.ndarray, e: np.ndarray, e
     mode = cfg.lmi.certify
     d2 = True if mode == "theorem1" else (nominal if mode == "nominal" else robust)
     return CertificateCheck(lmi_ok, contained, nominal, robust, lmi_ok and contained and d2, lam, level,
-                            time.perf_counter() - t0)
+                            time.perf_counter() - t0, t_lmi)
 
 
 @dataclass
@@ -306,6 +308,7 @@ class SolveResult:
     solver_time_s: float            # inside the interior-point solver
     iterations: int = 0
     detail: str = ""
+    exact: bool = True              # the unrestricted problem (no channel decoupled by a threshold)
 
 
 # --------------------------------------------------------------------------------------------
@@ -460,6 +463,7 @@ class PatchLMI:
         self.settings.tol_feas = cfg.solver.tol_feas
         self.settings.presolve_enable = False
         self.settings.chordal_decomposition_enable = False
+        self.settings.iterative_refinement_enable = cfg.solver.iterative_refinement
 
     # --- per-solve data -------------------------------------------------------------------
     def _fill_A(self, s: np.ndarray) -> None:
@@ -707,6 +711,7 @@ class ReducedPatchLMI:
         st.tol_feas = cfg.solver.tol_feas
         st.presolve_enable = False
         st.chordal_decomposition_enable = False
+        st.iterative_refinement_enable = cfg.solver.iterative_refinement
         st.max_threads = 1
         self.settings = st
 
@@ -878,6 +883,7 @@ class ReducedPatchLMI:
                      if norms[ch] > 1e-12 or (self.cfg.lmi.definition2_rows and self.rows_of[ch])]
             coupled = tuple(ch for ch in carry if norms[ch] >= couple_threshold)
             singles = tuple((ch,) for ch in carry if ch not in coupled)
+            exact = len(singles) == 0 or (len(coupled) == 0 and len(singles) == 1)
             groups = ((coupled,) if coupled else ()) + singles
             zero = [ch for ch in range(len(self.CHANNELS)) if ch not in carry]
             q0 = np.zeros((STATE_DIM, STATE_DIM))
@@ -919,13 +925,57 @@ class ReducedPatchLMI:
             gain = Gain(Q=Q, R=R, T=0.5 * (Tm + Tm.T), s=s.copy(), tick=tick, beta=beta)
         except Exception as err:  # noqa: BLE001 - the control path must never see an exception
             return SolveResult("error", None, math.inf, time.perf_counter() - t0, 0.0, detail=repr(err))
-        return SolveResult("solved", gain, beta, time.perf_counter() - t0, solver_time, iters, status)
+        return SolveResult("solved", gain, beta, time.perf_counter() - t0, solver_time, iters, status, exact=exact)
 
 
 def make_solver(cfg: TeacherConfig) -> "ReducedPatchLMI | PatchLMI":
     """The exact reduced problem where it applies (fast), else the full 10-state problem."""
     ok, _ = ReducedPatchLMI.applicable(cfg)
     return ReducedPatchLMI(cfg) if ok else PatchLMI(cfg)
+
+
+@dataclass
+class PatchOutcome:
+    """A solve through the cascade, with the check of its gain at the state it was solved for."""
+
+    result: SolveResult
+    check: CertificateCheck | None
+    stage: int                      # cascade stage that produced it
+    elapsed_s: float                # all stages, solves and checks
+
+
+def solve_patch(solver: "ReducedPatchLMI | PatchLMI", cfg: TeacherConfig, s: np.ndarray, e: np.ndarray,
+                e_star: np.ndarray, tau_rem: int, tick: int = 0, budget_s: float | None = None) -> PatchOutcome:
+    """Run ``cfg.solver.couple_cascade`` (restricted, fast stages first; the exact problem last) and
+    check each gain at ``A(s)``; stop at the first certified one. Returns the certified outcome, else
+    the best verified one (smallest level), else the last. Never raises; honours ``budget_s``."""
+    t0 = time.perf_counter()
+    model, sets = cfg.teacher_model(), cfg.teacher_sets()
+    budget = cfg.solver.time_limit_s if budget_s is None else budget_s
+    stages = list(cfg.solver.couple_cascade) if isinstance(solver, ReducedPatchLMI) else [0.0]
+    best: PatchOutcome | None = None
+    last: PatchOutcome | None = None
+    for i, thr in enumerate(stages):
+        left = budget - (time.perf_counter() - t0)
+        if left <= 0.0:
+            res = SolveResult("timeout", None, math.inf, 0.0, 0.0, detail="budget spent")
+            last = PatchOutcome(res, None, i, time.perf_counter() - t0)
+            break
+        res = solver.solve(s, e, e_star, tau_rem, tick, time_limit_s=left, couple_threshold=thr)
+        chk = None
+        if res.gain is not None:
+            chk = check_certificate(res.gain, model.A(s), model.B(s), e, e_star, tau_rem, cfg, sets)
+        last = PatchOutcome(res, chk, i, time.perf_counter() - t0)
+        if chk is not None and chk.certified:
+            return last
+        if chk is not None and chk.lmi_ok and (best is None or chk.level < best.check.level):  # type: ignore[union-attr]
+            best = last
+        if res.exact:
+            break
+    out = best or last
+    assert out is not None
+    out.elapsed_s = time.perf_counter() - t0
+    return out
 
 
 # --------------------------------------------------------------------------------------------
@@ -941,7 +991,6 @@ class _Request:
     e_star: np.ndarray
     tau_rem: int
     pid: int = 0
-    couple_threshold: float = 0.0
     time_limit_s: float = 0.1
 
 
@@ -957,8 +1006,7 @@ def _worker_process_main(cfg: TeacherConfig, conn) -> None:  # noqa: ANN001 - mu
             return
         if req is None:
             return
-        res = solver.solve(req.s, req.e, req.e_star, req.tau_rem, req.tick, time_limit_s=req.time_limit_s,
-                           couple_threshold=req.couple_threshold)
+        res = solve_patch(solver, cfg, req.s, req.e, req.e_star, req.tau_rem, req.tick, req.time_limit_s)
         try:
             conn.send((req, res))
         except (BrokenPipeError, OSError):
@@ -976,7 +1024,7 @@ class SolveAheadWorker:
     def __init__(self, cfg: TeacherConfig, mode: str) -> None:
         self.mode = mode
         self.cfg = cfg
-        self._results: list[tuple[_Request, SolveResult]] = []
+        self._results: list[tuple[_Request, PatchOutcome]] = []
         self._lock = threading.Lock()
         self._pending: _Request | None = None
         self.busy = False
@@ -1002,9 +1050,8 @@ class SolveAheadWorker:
         if self._closed or self.mode == "off":
             return
         if self.mode == "inline":
-            res = self._solver.solve(req.s, req.e, req.e_star, req.tau_rem, req.tick,
-                                     time_limit_s=req.time_limit_s, couple_threshold=req.couple_threshold)
-            self._results.append((req, res))
+            self._results.append((req, solve_patch(self._solver, self.cfg, req.s, req.e, req.e_star, req.tau_rem,
+                                                   req.tick, req.time_limit_s)))
         elif self.mode == "thread":
             with self._cv:
                 self._pending = req
@@ -1025,8 +1072,8 @@ class SolveAheadWorker:
                     return
                 req, self._pending = self._pending, None
                 self.busy = True
-            res = self._solver.solve(req.s, req.e, req.e_star, req.tau_rem, req.tick,
-                                     time_limit_s=req.time_limit_s, couple_threshold=req.couple_threshold)
+            res = solve_patch(self._solver, self.cfg, req.s, req.e, req.e_star, req.tau_rem, req.tick,
+                              req.time_limit_s)
             with self._cv:
                 self._results.append((req, res))
                 self.busy = False
@@ -1041,7 +1088,7 @@ class SolveAheadWorker:
             return self._in_flight <= 0
         return True
 
-    def poll(self) -> list[tuple[_Request, SolveResult]]:
+    def poll(self) -> list[tuple[_Request, PatchOutcome]]:
         if self.mode == "process" and not self._closed:
             try:
                 while self._conn.poll():
@@ -1217,12 +1264,13 @@ class Teacher:
         chosen: tuple[str, CertificateCheck] | None = None
         budget = cfg.solver.trigger_budget_s
         if budget > 0.0:
-            res = self._solver.solve(s, e, e_star, self.tau, tick, time_limit_s=budget,
-                                     couple_threshold=cfg.solver.trigger_couple_threshold)
-            self.trigger_solve_times.append(res.solve_time_s)
+            out = solve_patch(self._solver, cfg, s, e, e_star, self.tau, tick, budget)
+            res = out.result
+            self.trigger_solve_times.append(out.elapsed_s)
             self.counters[f"trigger_solve_{res.status}"] += 1
-            if res.gain is not None:
-                chk = self._check(res.gain, e, s, e_star, self.tau)
+            if res.gain is not None and out.check is not None:
+                chk = out.check
+                chk.gain = res.gain  # type: ignore[attr-defined]
                 cands.append(("solve", chk))
                 if chk.certified:
                     chosen = cands[-1]
@@ -1314,7 +1362,7 @@ class Teacher:
                 return
         self.counters["worker_requests"] += 1
         self.worker.submit(_Request("ahead", int(tick), s.copy(), e_pred, self.cfg.patch.chi * e_pred, self.tau,
-                                    couple_threshold=0.0, time_limit_s=self.cfg.solver.time_limit_s))
+                                    time_limit_s=self.cfg.solver.time_limit_s))
 
     def close(self) -> None:
         """Stop the worker (idempotent)."""
@@ -1342,10 +1390,11 @@ class Teacher:
         p.adopt_pending = True
         self.counters["adopt_requests"] += 1
         self.worker.submit(_Request("adopt", int(tick), s.copy(), e.copy(), p.e_star.copy(), max(p.end - tick, 1),
-                                    pid=p.pid, couple_threshold=0.0, time_limit_s=self.cfg.solver.time_limit_s))
+                                    pid=p.pid, time_limit_s=self.cfg.solver.time_limit_s))
 
     def _poll(self, e: np.ndarray, s: np.ndarray, tick: int, valid: bool) -> None:
-        for req, res in self.worker.poll():
+        for req, out in self.worker.poll():
+            res = out.result
             self.counters[f"worker_{res.status}"] += 1
             if res.gain is None:
                 if req.kind == "adopt" and self._patch is not None and self._patch.pid == req.pid:

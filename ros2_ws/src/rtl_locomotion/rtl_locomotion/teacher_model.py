@@ -318,9 +318,15 @@ class SolverConfig:
     time_limit_s: float = spec(0.05, gt=0.0, le=10.0, doc="a solve that takes longer counts as timed out")
     trigger_budget_s: float = spec(0.008, ge=0.0, le=1.0,
                                    doc="solve at the trigger tick itself within this budget (0: no)")
-    trigger_couple_threshold: float = spec(0.0, ge=0.0, le=100.0,
-                                           doc="at the trigger, channels with a smaller normalised error get their "
-                                               "own blocks (faster, a restriction); 0: the exact problem")
+    couple_cascade: list[float] = spec([0.2, 0.0], ge=0.0, le=100.0,
+                                       doc="solve stages: channels whose normalised error is below the "
+                                           "threshold get their own blocks (a restriction, faster); the next "
+                                           "stage runs only if the gain does not certify; 0 = exact")
+    iterative_refinement: bool = spec(False, doc="Clarabel's iterative refinement (slower; the check decides anyway)")
+
+    def validate(self) -> None:
+        if not self.couple_cascade:
+            raise ValueError("couple_cascade needs at least one stage (0.0 = the exact problem)")
 
 
 @dataclass

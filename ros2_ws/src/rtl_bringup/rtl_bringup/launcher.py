@@ -1,0 +1,268 @@
+"""`rtl launch [profile]`: start every node of a profile as its own process, check health, arm.
+
+1. Starts the profile's nodes in order (each `python -m module` in its own process group, DDS
+   confined to loopback, log lines prefixed with `[name]`), plus the recorder when ``record``.
+2. Health check: every expected topic must be live at its expected rate, measured in sim time
+   (so it means the same in realtime and lockstep); on timeout it prints what is missing or slow
+   and stops with exit code 3.
+3. Arms the robot (`/locomotion/arm`), then runs until ``duration_s`` of sim time, the course is
+   done (`/nav/status`), or Ctrl-C / SIGTERM.
+4. Stops: the leg controller first (the bridge then damps the motors), the other nodes in
+   reverse start order, the recorder last so the bag is finalised; exit 0. A child that dies on
+   its own is reported with its exit code and the launch stops the same way with exit code 1.
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import importlib.util
+import os
+import signal
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from rtl_common.config import ConfigError
+from rtl_common.dds import confine
+
+confine()
+
+EXIT_OK, EXIT_CHILD_DIED, EXIT_CONFIG, EXIT_HEALTH = 0, 1, 2, 3
+
+
+def _secs(stamp: Any) -> float:
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+class Monitor:
+    """The launcher's own node: /clock, rates of the expected topics, /nav/status, services."""
+
+    def __init__(self, topics: dict[str, float]) -> None:
+        import rclpy
+        from rosgraph_msgs.msg import Clock
+
+        self.rclpy = rclpy
+        self.ctx = rclpy.context.Context()
+        rclpy.init(context=self.ctx)
+        self.node = rclpy.create_node("rtl_launch", context=self.ctx)
+        self.exe = rclpy.executors.SingleThreadedExecutor(context=self.ctx)
+        self.exe.add_node(self.node)
+        self.sim_time = 0.0
+        self.done = False
+        self.expected = topics
+        self.arrivals: dict[str, list[float]] = {t: [] for t in topics}
+        self._subscribed: set[str] = set()
+        self.node.create_subscription(Clock, "/clock", self._on_clock, 10)
+        try:
+            from rtl_interfaces.msg import NavStatus
+
+            self.node.create_subscription(NavStatus, "/nav/status", self._on_nav, 10)
+        except ImportError:  # pragma: no cover
+            pass
+
+    def _on_clock(self, msg: Any) -> None:
+        self.sim_time = _secs(msg.clock)
+        if "/clock" in self.arrivals:
+            self.arrivals["/clock"].append(self.sim_time)
+
+    def _on_nav(self, msg: Any) -> None:
+        self.done = self.done or bool(msg.done)
+
+    def subscribe_expected(self) -> None:
+        """Raw subscriptions to every expected topic once its type is known from the graph."""
+        types = dict(self.node.get_topic_names_and_types())
+        for topic in self.expected:
+            if topic in self._subscribed or topic == "/clock" or topic not in types:
+                continue
+            pkg, _, name = types[topic][0].split("/")
+            msg_type = getattr(importlib.import_module(f"{pkg}.msg"), name)
+            self.node.create_subscription(msg_type, topic, lambda _m, t=topic: self.arrivals[t].append(self.sim_time),
+                                          100, raw=True)
+            self._subscribed.add(topic)
+
+    def rates(self, window: float) -> dict[str, float]:
+        """Messages per sim second over the last ``window`` sim seconds, per expected topic."""
+        lo = self.sim_time - window
+        return {t: sum(1 for s in a if s > lo) / window for t, a in self.arrivals.items()}
+
+    def spin(self, seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.exe.spin_once(timeout_sec=min(0.05, max(0.0, end - time.monotonic())))
+
+    def call(self, srv_type: Any, name: str, request: Any, timeout: float = 10.0) -> Any:
+        client = self.node.create_client(srv_type, name)
+        end = time.monotonic() + timeout
+        while not client.service_is_ready() and time.monotonic() < end:
+            self.spin(0.05)
+        if not client.service_is_ready():
+            return None
+        future = client.call_async(request)
+        while not future.done() and time.monotonic() < end:
+            self.spin(0.02)
+        return future.result() if future.done() else None
+
+    def close(self) -> None:
+        self.node.destroy_node()
+        self.rclpy.shutdown(context=self.ctx)
+
+
+class Launch:
+    def __init__(self, profile: Any, profile_path: Path, log: Any = sys.stdout) -> None:
+        from rtl_common.processes import NodeProcess
+
+        self.NodeProcess = NodeProcess
+        self.profile = profile
+        self.profile_path = profile_path
+        self.log = log
+        self.procs: list[Any] = []
+        self.recorder: Any = None
+        self.stop_requested = ""
+        self.bag_dir: Path | None = None
+
+    def say(self, text: str) -> None:
+        print(f"[launch] {text}", file=self.log, flush=True)
+
+    def start(self) -> None:
+        p = self.profile
+        for spec in p.nodes:
+            params = p.node_params(spec)
+            if spec.module == "rtl_locomotion.leg_controller_node" and p.arm:
+                params.setdefault("armed", False)
+            self.procs.append(self.NodeProcess(spec.name, spec.module, params, log=self.log))
+            self.say(f"started {spec.name} (pid {self.procs[-1].pid}): python -m {spec.module}")
+        if p.record:
+            if importlib.util.find_spec("rtl_bringup.recorder_node") is None:
+                self.say("recorder not available in this installation: not recording")
+                return
+            self.bag_dir = Path(p.output_dir) / time.strftime("%Y%m%d-%H%M%S")
+            self.recorder = self.NodeProcess("recorder", "rtl_bringup.recorder_node",
+                                             {"output": str(self.bag_dir)}, log=self.log)
+            self.say(f"started recorder (pid {self.recorder.pid}) -> {self.bag_dir}")
+
+    def dead_child(self) -> Any:
+        required = {s.name for s in self.profile.nodes if s.required}
+        for proc in self.procs + ([self.recorder] if self.recorder else []):
+            if not proc.alive() and (proc.name in required or proc is self.recorder):
+                return proc
+        return None
+
+    def health(self, mon: Monitor) -> bool:
+        h = self.profile.health
+        deadline = time.monotonic() + h.timeout_s
+        last_report = 0.0
+        while time.monotonic() < deadline:
+            mon.subscribe_expected()
+            mon.spin(0.2)
+            if self.dead_child() or self.stop_requested:
+                return False
+            if mon.sim_time < h.window_s:
+                continue
+            rates = mon.rates(h.window_s)
+            bad = {t: r for t, r in rates.items() if r < (1 - h.tolerance) * h.topics[t]}
+            if not bad:
+                self.say("health check passed: " + ", ".join(f"{t} {rates[t]:.0f} Hz" for t in h.topics))
+                return True
+            if time.monotonic() - last_report > 5.0:
+                last_report = time.monotonic()
+                self.say("waiting for: " + ", ".join(f"{t} ({r:.1f}/{h.topics[t]:g} Hz)" for t, r in bad.items()))
+        rates = mon.rates(h.window_s)
+        self.say(f"health check FAILED after {h.timeout_s:g} s (sim time {mon.sim_time:.2f} s):")
+        for t, want in h.topics.items():
+            got = rates.get(t, 0.0)
+            state = "ok" if got >= (1 - h.tolerance) * want else ("MISSING" if got == 0 else "SLOW")
+            self.say(f"  {t:<28} {got:7.1f} Hz of sim time (expected {want:g})  {state}")
+        return False
+
+    def stop(self) -> dict[str, int | None]:
+        """Leg controller first (motors then damp), the rest in reverse order, recorder last."""
+        codes: dict[str, int | None] = {}
+        order = sorted(self.procs, key=lambda p: 0 if p.name == "leg_controller" else 1)
+        first, rest = order[:1], list(reversed(order[1:]))
+        for proc in first + rest:
+            codes[proc.name] = proc.stop()
+        if self.recorder is not None:
+            codes["recorder"] = self.recorder.stop(timeout=15.0)
+        return codes
+
+    def run(self) -> int:
+        from std_srvs.srv import SetBool
+
+        p = self.profile
+        self.say(f"profile {self.profile_path}: world '{p.world}' seed {p.seed}, {p.mode}, "
+                 f"{len(p.nodes)} nodes, ROS_DOMAIN_ID {os.environ.get('ROS_DOMAIN_ID', '0')}")
+        self.start()
+        mon = Monitor(p.health.topics)
+        code = EXIT_OK
+        try:
+            if not self.health(mon):
+                dead = self.dead_child()
+                if dead is not None:
+                    self.say(f"{dead.name} exited with code {dead.proc.returncode} during start-up")
+                    code = EXIT_CHILD_DIED
+                elif self.stop_requested:
+                    code = EXIT_OK
+                else:
+                    code = EXIT_HEALTH
+                return code
+            if p.arm:
+                res = mon.call(SetBool, "/locomotion/arm", SetBool.Request(data=True))
+                self.say("armed" if res is not None and res.success else "could not arm the leg controller")
+            t_armed = mon.sim_time
+            while True:
+                mon.spin(0.1)
+                dead = self.dead_child()
+                if dead is not None:
+                    self.say(f"{dead.name} exited with code {dead.proc.returncode}: stopping safely")
+                    return EXIT_CHILD_DIED
+                if self.stop_requested:
+                    self.say(f"{self.stop_requested}: stopping")
+                    return EXIT_OK
+                if p.duration_s and mon.sim_time - t_armed >= p.duration_s:
+                    self.say(f"ran {p.duration_s:g} s of sim time: stopping")
+                    return EXIT_OK
+                if p.stop_when_done and mon.done:
+                    self.say(f"course done at sim time {mon.sim_time:.2f} s: stopping")
+                    return EXIT_OK
+        finally:
+            mon.close()
+            codes = self.stop()
+            self.say("stopped: " + ", ".join(f"{n} ({c})" for n, c in codes.items()))
+            if self.bag_dir is not None:
+                self.say(f"bag: {self.bag_dir}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    from rtl_bringup.launch_profile import load_profile, resolve_profile
+
+    parser = argparse.ArgumentParser(prog="rtl launch", description="Start the node graph of a launch profile.")
+    parser.add_argument("profile", nargs="?", help="profile name (config/profiles) or YAML path; default: default")
+    parser.add_argument("--world", help="override the profile's world")
+    parser.add_argument("--seed", type=int, help="override the profile's seed")
+    parser.add_argument("--mode", choices=("realtime", "lockstep"), help="override the profile's mode")
+    parser.add_argument("--duration", type=float, help="sim seconds to run after arming (0: until stopped)")
+    parser.add_argument("--no-record", action="store_true", help="do not start the recorder")
+    args = parser.parse_args(argv)
+    overrides: dict[str, Any] = {k: v for k, v in (("world", args.world), ("seed", args.seed), ("mode", args.mode),
+                                                    ("duration_s", args.duration)) if v is not None}
+    if args.no_record:
+        overrides["record"] = False
+    try:
+        path = resolve_profile(args.profile)
+        profile = load_profile(str(path), overrides)
+    except ConfigError as err:
+        print(f"rtl launch: {err}", file=sys.stderr)
+        return EXIT_CONFIG
+    launch = Launch(profile, path)
+
+    def on_signal(signum: int, _frame: Any) -> None:
+        launch.stop_requested = signal.Signals(signum).name
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+    return launch.run()
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
