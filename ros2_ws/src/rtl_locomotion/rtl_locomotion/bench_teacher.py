@@ -1,7 +1,8 @@
 """Benchmark of the teacher's LMI path against the paper reference's approach, on the same states.
 
-* **ours**: :class:`rtl_locomotion.teacher.ReducedPatchLMI` (the exact reduced problem, built once,
-  Clarabel called directly), then the certificate check at the actual ``A(s(k))``;
+* **ours**: :func:`rtl_locomotion.teacher.solve_patch`: the reduced problem (built once, Clarabel
+  called directly; a fast restricted stage, the exact problem only if that does not certify), each
+  gain checked at the actual ``A(s(k))`` -- the time includes the checks;
 * **reference**: what the paper's implementation does: the LMIs of Theorem 1 written in cvxpy and
   the problem rebuilt at every call, no objective (a feasibility problem), solved with CVXOPT
   (Clarabel if CVXOPT is not installed). For a like-for-like feasibility question the containment
@@ -17,7 +18,7 @@ import time
 
 import numpy as np
 
-from rtl_locomotion.teacher import ReducedPatchLMI, check_certificate
+from rtl_locomotion.teacher import ReducedPatchLMI, solve_patch
 from rtl_locomotion.teacher_coverage import S_DESIRED, sweep_states
 from rtl_locomotion.teacher_model import I_YAW, STATE_DIM, TeacherConfig, load_teacher_config
 
@@ -96,19 +97,20 @@ def bench_teacher(profile: str = "default", n_grid: int = 30, n_attitude: int = 
     states = bench_states(cfg, n_grid, n_attitude, n_general, seed)
     ours.solve(states[0][1], states[0][0], cfg.patch.chi * states[0][0])    # warm the cache
     t_ours, t_check, t_lmi_check, t_ref = [], [], [], []
+    stages: list[int] = []
     per_kind: dict[str, list[float]] = {}
     agree = feasible_ours = feasible_ref = 0
     for e, s, kind in states:
         e_star = cfg.patch.chi * e
-        res = ours.solve(s, e, e_star, time_limit_s=1.0)
-        t_ours.append(res.solve_time_s)
-        per_kind.setdefault(kind, []).append(res.solve_time_s)
+        out = solve_patch(ours, cfg, s, e, e_star, cfg.patch.tau, budget_s=1.0)
+        t_ours.append(out.elapsed_s)
+        per_kind.setdefault(kind, []).append(out.elapsed_s)
+        stages.append(out.stage)
         ok = False
-        if res.gain is not None:
-            chk = check_certificate(res.gain, model.A(s), model.B(s), e, e_star, cfg.patch.tau, cfg, sets)
-            t_check.append(chk.elapsed_s)
-            t_lmi_check.append(chk.lmi_elapsed_s)
-            ok = chk.theorem1
+        if out.check is not None:
+            t_check.append(out.check.elapsed_s)
+            t_lmi_check.append(out.check.lmi_elapsed_s)
+            ok = out.check.theorem1
         feasible_ours += ok
         if reference:
             status, dt = reference_solve(cfg, s, e, e_star, ref_solver)
@@ -124,6 +126,7 @@ def bench_teacher(profile: str = "default", n_grid: int = 30, n_attitude: int = 
         "check_p50_us": 1e6 * _pct(t_check, 50), "check_p99_us": 1e6 * _pct(t_check, 99),
         "lmi_check_p50_us": 1e6 * _pct(t_lmi_check, 50),
         "ours_certified": feasible_ours,
+        "exact_stage_fraction": float(np.mean(np.array(stages) > 0)) if stages else math.nan,
     }
     for kind, vals in per_kind.items():
         out[f"p50_ms_{kind}"] = ms(_pct(vals, 50))

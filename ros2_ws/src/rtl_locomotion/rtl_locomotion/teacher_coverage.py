@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from rtl_locomotion.teacher import check_certificate, make_solver
+from rtl_locomotion.teacher import make_solver, solve_patch
 from rtl_locomotion.teacher_model import (I_H, I_PITCH, I_ROLL, I_YAW, STATE_DIM, TeacherConfig, best_epsilon,
                                           load_teacher_config)
 
@@ -47,7 +47,7 @@ class CoverageReport:
     tau: int
     tau_min: float
     tau_min_best: float
-    solve_p50_ms: float
+    solve_p50_ms: float              # the cascade with its checks (what a trigger costs)
     solve_p99_ms: float
     check_p50_us: float
     return_steps_median: float          # nominal steps until e is back in L (certified states)
@@ -133,13 +133,13 @@ def coverage(cfg: TeacherConfig, states: list[tuple[np.ndarray, np.ndarray]], at
     failing: list[dict] = []
     for e, s in states:
         e_star = cfg.patch.chi * e
-        res = solver.solve(s, e, e_star, tau, time_limit_s=max(cfg.solver.time_limit_s, 1.0))
-        solve_t.append(res.solve_time_s)
+        out = solve_patch(solver, cfg, s, e, e_star, tau, budget_s=max(cfg.solver.time_limit_s, 2.0))
+        res, chk = out.result, out.check
+        solve_t.append(out.elapsed_s)
         why = res.status
         flags = (False, False, False, False)
-        if res.gain is not None:
+        if res.gain is not None and chk is not None:
             A, B = model.A(s), model.B(s)
-            chk = check_certificate(res.gain, A, B, e, e_star, tau, cfg, sets)
             check_t.append(chk.elapsed_s)
             flags = (chk.certified, chk.theorem1, chk.theorem1 and chk.nominal_ok, chk.theorem1 and chk.robust_ok)
             if chk.certified:

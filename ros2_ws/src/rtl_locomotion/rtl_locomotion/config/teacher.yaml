@@ -56,7 +56,8 @@ solver:
   tol_feas: 1.0e-7
   time_limit_s: 0.1         # background solves
   trigger_budget_s: 0.008   # the solve at the trigger tick itself (age 0) must finish within this
-  trigger_couple_threshold: 0.0
+  couple_cascade: [0.2, 0.0]   # restricted fast stage first (channels < 0.2 decoupled), exact if needed
+  iterative_refinement: false
 worker:
   mode: thread              # thread | process | inline | off
   predict: true

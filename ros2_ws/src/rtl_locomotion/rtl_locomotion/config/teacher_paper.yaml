@@ -44,7 +44,8 @@ solver:
   tol_feas: 1.0e-7
   time_limit_s: 0.2
   trigger_budget_s: 0.008
-  trigger_couple_threshold: 0.0
+  couple_cascade: [0.2, 0.0]   # restricted fast stage first (channels < 0.2 decoupled), exact if needed
+  iterative_refinement: false
 worker:
   mode: thread
   predict: true
