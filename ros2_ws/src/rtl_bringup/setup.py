@@ -16,5 +16,6 @@ setup(
         (f"share/{PACKAGE}", ["package.xml"]),
     ],
     zip_safe=False,
-    entry_points={"console_scripts": ["rtl = rtl_bringup.cli:main"]},
+    entry_points={"console_scripts": ["rtl = rtl_bringup.cli:main",
+                                      "rtl_recorder = rtl_bringup.recorder_node:main"]},
 )

@@ -14,6 +14,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/Transition.msg"
   "msg/SimStatus.msg"
   "msg/NavStatus.msg"
+  "msg/TeacherPatch.msg"
   "srv/ResetSim.srv"
   "srv/StepSim.srv"
   DEPENDENCIES std_msgs geometry_msgs

@@ -17,5 +17,8 @@ setup(
     ],
     zip_safe=False,
     entry_points={"console_scripts": ["joint_hold = rtl_locomotion.joint_hold_node:main",
-                                          "leg_controller = rtl_locomotion.leg_controller_node:main"]},
+                                          "leg_controller = rtl_locomotion.leg_controller_node:main",
+                                          "teacher = rtl_locomotion.teacher_node:main",
+                                          "coordinator = rtl_locomotion.coordinator_node:main",
+                                          "scripted_student = rtl_locomotion.scripted_student_node:main"]},
 )

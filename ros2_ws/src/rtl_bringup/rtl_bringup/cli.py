@@ -3,6 +3,11 @@
     rtl demo [--world W] [--seed N] [--seconds S]   run the demo (what `make demo` runs)
     rtl launch [PROFILE] [--world W] [--seed N] [--mode M] [--duration S] [--no-record]
                                                     start the node graph of a launch profile
+    rtl topic list|echo|hz|info ...                  inspect topics (like ros2 topic)
+    rtl node list                                    list nodes (like ros2 node)
+    rtl bag info|play BAG ...                        inspect and replay MCAP bags (like ros2 bag)
+
+`rtl COMMAND -h` shows a command's options.
 """
 from __future__ import annotations
 
@@ -11,7 +16,9 @@ import sys
 
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
-    commands = {"demo": "rtl_bringup.demo", "launch": "rtl_bringup.launcher"}
+    commands = {"demo": "rtl_bringup.demo", "launch": "rtl_bringup.launcher",
+                "topic": "rtl_bringup.introspect:topic_main", "node": "rtl_bringup.introspect:node_main",
+                "bag": "rtl_bringup.introspect:bag_main"}
     if not argv or argv[0] in ("-h", "--help"):
         print(__doc__)
         return 0 if argv else 2
@@ -21,7 +28,8 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     import importlib
 
-    return int(importlib.import_module(commands[name]).main(rest) or 0)
+    module, _, function = commands[name].partition(":")
+    return int(getattr(importlib.import_module(module), function or "main")(rest) or 0)
 
 
 if __name__ == "__main__":

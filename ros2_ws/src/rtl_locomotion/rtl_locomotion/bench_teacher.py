@@ -101,7 +101,7 @@ def bench_teacher(profile: str = "default", n_grid: int = 30, n_attitude: int = 
     per_kind: dict[str, list[float]] = {}
     agree = feasible_ours = feasible_ref = 0
     for e, s, kind in states:
-        e_star = cfg.patch.chi * e
+        e_star = sets.patch_centre(e, cfg.patch.chi, cfg.patch.centre == "rest")
         out = solve_patch(ours, cfg, s, e, e_star, cfg.patch.tau, budget_s=1.0)
         t_ours.append(out.elapsed_s)
         per_kind.setdefault(kind, []).append(out.elapsed_s)

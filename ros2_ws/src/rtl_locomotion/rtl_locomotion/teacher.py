@@ -46,7 +46,8 @@ import numpy as np
 import scipy.sparse as sp
 
 from rtl_locomotion.teacher_model import (ACTION_DIM, I_H, I_PITCH, I_ROLL, OMEGA, STATE_DIM, VEL, TeacherAction,
-                                          TeacherConfig, TeacherModel, TeacherSets, load_teacher_config, tau_min)
+                                          TeacherConfig, TeacherModel, TeacherSets, best_gamma, load_teacher_config,
+                                          tau_min)
 
 __all__ = ["PatchLMI", "ReducedPatchLMI", "make_solver", "SolveResult", "Gain", "CertificateCheck",
            "check_certificate", "definition2", "SolveAheadWorker", "Teacher", "TeacherAction", "load_teacher_config",
@@ -145,6 +146,12 @@ class CertificateCheck:
     level: float                      # V(k) = e^' Q^-1 e^
     elapsed_s: float
     lmi_elapsed_s: float = 0.0        # the eigenvalue checks alone
+    worst_row: float = math.inf       # max over the window of |C e| / c on the nominal model (1 = edge of S)
+
+    def rank(self) -> tuple[float, float]:
+        """Order of preference among uncertified but LMI-verified gains: the nominal trajectory that
+        stays deepest inside S first, then the smallest level of the state in the ellipsoid."""
+        return (max(self.worst_row - 1.0, 0.0), self.level)
 
     @property
     def theorem1(self) -> bool:
@@ -197,11 +204,12 @@ def definition2_bounds(e_star: np.ndarray, tau_rem: int, cfg: TeacherConfig,
 
 
 def definition2(F: np.ndarray, Q: np.ndarray, A: np.ndarray, B: np.ndarray, e_hat: np.ndarray,
-                e_star: np.ndarray, tau: int, cfg: TeacherConfig, sets: TeacherSets) -> tuple[bool, bool]:
-    """Definition 2 over ``tau`` steps from ``e^(k)``: (nominal, robust).
+                e_star: np.ndarray, tau: int, cfg: TeacherConfig, sets: TeacherSets) -> tuple[bool, bool, float]:
+    """Definition 2 over ``tau`` steps from ``e^(k)``: (nominal, robust, worst nominal ``|C e| / c``).
 
-    *nominal*: the closed loop ``x+ = (A + B F) x`` from ``e^(k)``: ``e* + x_j`` in S for ``j = 1..tau``,
-    ``F x_j`` in A for ``j = 0..tau-1``, ``e* + x_tau`` in L.
+    *nominal*: the closed loop of the error itself, ``e+ = A e + B F (e - e*)``, i.e.
+    ``x+ = (A + B F) x + (A - I) e*`` for ``x = e - e*`` (the last term is 0 for a rest-point centre):
+    ``e* + x_j`` in S for ``j = 1..tau``, ``F x_j`` in A for ``j = 0..tau-1``, ``e* + x_tau`` in L.
     *robust*: the same for every trajectory the mismatch of Assumption 1 allows
     (``|h(x)|_P <= sqrt(kappa) |x|_P``): step ``j`` lies in the nominal point plus a P-ball of radius
     ``delta_j`` (``delta_{j+1} = rho delta_j + sqrt(kappa) |x^_j|_P``, ``rho = |A + B F|_P``) and in the
@@ -219,10 +227,11 @@ def definition2(F: np.ndarray, Q: np.ndarray, A: np.ndarray, B: np.ndarray, e_ha
     p = len(sets.c)
     xs = np.empty((tau + 1, STATE_DIM))
     xs[0] = e_hat
+    drift = A @ e_star - e_star                                   # 0 when e* is a rest point of A
     zs = np.empty((tau, p, STATE_DIM)) if actuated else None
     z = sets.C
     for j in range(tau):
-        xs[j + 1] = acl @ xs[j]
+        xs[j + 1] = acl @ xs[j] + drift
         if zs is not None:
             zs[j] = z
             z = z @ acl
@@ -232,6 +241,7 @@ def definition2(F: np.ndarray, Q: np.ndarray, A: np.ndarray, B: np.ndarray, e_ha
     bounds[-1] = sets.eta * sets.c
     acts = np.abs(xs[:-1] @ (sets.D @ F).T)                       # (tau, q)
     nominal = bool(np.all(rows <= bounds) and np.all(acts <= sets.d[None, :]))
+    worst_ratio = float(np.max(rows / sets.c[None, :]))
     # robust tube
     sq_rows = np.sqrt(np.maximum(np.einsum("ij,jk,ik->i", sets.C, Q, sets.C), 0.0))
     pn = np.sqrt(np.sum((xs @ ginv.T) ** 2, axis=1))              # |x_j|_P
@@ -257,7 +267,7 @@ def definition2(F: np.ndarray, Q: np.ndarray, A: np.ndarray, B: np.ndarray, e_ha
         tube = np.array(delta[1:])[:, None] * sq_rows[None, :]
     worst = np.minimum(rows + tube, np.abs(ce)[None, :] + lyap_r[1:, None] * sq_rows[None, :])
     robust = bool(np.all(worst <= bounds))
-    return nominal, robust
+    return nominal, robust, worst_ratio
 
 
 def check_certificate(gain: Gain, A: np.ndarray, B: np.ndarray, e: np.ndarray, e_star: np.ndarray, tau_rem: int,
@@ -286,15 +296,16 @@ def check_certificate(gain: Gain, A: np.ndarray, B: np.ndarray, e: np.ndarray, e
         level = float(e_hat @ np.linalg.solve(gain.Q, e_hat))
         contained = lam["containment"] > 0.0 and level < 1.0
         nominal = robust = False
+        worst = math.inf
         if lmi_ok:
-            nominal, robust = definition2(gain.F, gain.Q, A, B, e_hat, e_star, tau_rem, cfg, sets)
+            nominal, robust, worst = definition2(gain.F, gain.Q, A, B, e_hat, e_star, tau_rem, cfg, sets)
     except (np.linalg.LinAlgError, ValueError, FloatingPointError):
         fail.elapsed_s = time.perf_counter() - t0
         return fail
     mode = cfg.lmi.certify
     d2 = True if mode == "theorem1" else (nominal if mode == "nominal" else robust)
     return CertificateCheck(lmi_ok, contained, nominal, robust, lmi_ok and contained and d2, lam, level,
-                            time.perf_counter() - t0, t_lmi)
+                            time.perf_counter() - t0, t_lmi, worst)
 
 
 @dataclass
@@ -501,9 +512,10 @@ class PatchLMI:
         return True
 
     def solve(self, s: np.ndarray, e: np.ndarray, e_star: np.ndarray, tau_rem: int | None = None,
-              tick: int = 0, time_limit_s: float | None = None, couple_threshold: float = 0.0) -> SolveResult:
+              tick: int = 0, time_limit_s: float | None = None, couple_threshold: float = 0.0,
+              decay: float = 1.0) -> SolveResult:
         """Solve the patch for state ``s`` (its A(s)), error ``e`` and centre ``e*``; never raises.
-        (``couple_threshold`` is accepted for a common signature and ignored: everything is coupled.)"""
+        (``couple_threshold`` and ``decay`` are accepted for a common signature and ignored.)"""
         t0 = time.perf_counter()
         tau_rem = self.cfg.patch.tau if tau_rem is None else tau_rem
         try:
@@ -701,7 +713,7 @@ class ReducedPatchLMI:
         for states in self.CHANNELS:
             self.rows_of.append(tuple(i for i, row in enumerate(self.sets.C)
                                       if set(np.flatnonzero(np.abs(row) > 0).tolist()) <= set(states)))
-        self._cache: dict[tuple[tuple[int, ...], ...], _Problem] = {}
+        self._cache: dict[tuple[tuple[tuple[int, ...], ...], float], _Problem] = {}
         self._zero: dict[int, tuple[np.ndarray, np.ndarray] | None] = {}
         st = clarabel.DefaultSettings()
         st.verbose = False
@@ -733,10 +745,19 @@ class ReducedPatchLMI:
             b[0, 0] = T * m_b / n_b[0]
         return a, b
 
-    def _build(self, groups: tuple[tuple[int, ...], ...]) -> _Problem:
+    def _decay(self, decay: float) -> tuple[float, float]:
+        """LMI 5's coefficients for alpha' = decay * alpha (gamma re-optimised when decay < 1)."""
+        pc = self.cfg.patch
+        if decay >= 1.0:
+            alpha, gamma = pc.alpha, pc.gamma
+        else:
+            alpha = pc.alpha * decay
+            gamma = best_gamma(alpha, pc.kappa)
+        return alpha - (1.0 + 1.0 / gamma) * pc.kappa, 1.0 / (1.0 + gamma)
+
+    def _build(self, groups: tuple[tuple[int, ...], ...], decay: float = 1.0) -> _Problem:
         pc, lc = self.cfg.patch, self.cfg.lmi
-        a_coef = pc.alpha - (1.0 + 1.0 / pc.gamma) * pc.kappa
-        b_coef = 1.0 / (1.0 + pc.gamma)
+        a_coef, b_coef = self._decay(decay)
         delta = lc.margin
         mu = lc.regularization
         cb_full = self.sets.C / (self.sets.theta * self.sets.c)[:, None]
@@ -821,10 +842,11 @@ class ReducedPatchLMI:
             pdiag[var[gi]["r"]] = mu                       # ... and the smallest gain
         return _Problem(groups, a_mat, b0, cones, sp.diags(pdiag).tocsc(), q, x_slots, d2_slots, var, vbeta.start)
 
-    def _problem(self, groups: tuple[tuple[int, ...], ...]) -> _Problem:
-        prob = self._cache.get(groups)
+    def _problem(self, groups: tuple[tuple[int, ...], ...], decay: float = 1.0) -> _Problem:
+        key = (groups, decay)
+        prob = self._cache.get(key)
         if prob is None:
-            prob = self._cache[groups] = self._build(groups)
+            prob = self._cache[key] = self._build(groups, decay)
         return prob
 
     def _run(self, prob: _Problem, x: np.ndarray, e_star: np.ndarray, tau_rem: int,
@@ -860,8 +882,12 @@ class ReducedPatchLMI:
 
     # --- the solve -------------------------------------------------------------------------
     def solve(self, s: np.ndarray, e: np.ndarray, e_star: np.ndarray, tau_rem: int | None = None,
-              tick: int = 0, time_limit_s: float | None = None, couple_threshold: float = 0.0) -> SolveResult:
-        """Solve the patch for state ``s`` (its ``A(s)``), error ``e`` and centre ``e*``; never raises."""
+              tick: int = 0, time_limit_s: float | None = None, couple_threshold: float = 0.0,
+              decay: float = 1.0) -> SolveResult:
+        """Solve the patch for state ``s`` (its ``A(s)``), error ``e`` and centre ``e*``; never raises.
+
+        ``decay`` < 1 asks LMI 5 for the faster decay ``decay * alpha`` (stronger than the profile's LMI 5,
+        so the gain still satisfies it): firmer gains, for states that need a fast first step."""
         t0 = time.perf_counter()
         tau_rem = self.cfg.patch.tau if tau_rem is None else tau_rem
         limit = float(time_limit_s if time_limit_s is not None else self.cfg.solver.time_limit_s)
@@ -890,7 +916,10 @@ class ReducedPatchLMI:
             r0 = np.zeros((ACTION_DIM, STATE_DIM))
             solver_time, iters, status, beta = 0.0, 0, "Solved", 0.0
             if groups:
-                prob = self._problem(groups)
+                if self._decay(decay)[0] <= 0.0:
+                    return SolveResult("infeasible", None, math.inf, time.perf_counter() - t0, 0.0,
+                                       detail="alpha - (1 + 1/gamma) kappa <= 0")
+                prob = self._problem(groups, decay)
                 kind, z, solver_time, iters, status = self._run(prob, x, e_star, tau_rem, limit)
                 if z is None:
                     return SolveResult(kind, None, math.inf, time.perf_counter() - t0, solver_time, iters, status)
@@ -946,34 +975,57 @@ class PatchOutcome:
 
 def solve_patch(solver: "ReducedPatchLMI | PatchLMI", cfg: TeacherConfig, s: np.ndarray, e: np.ndarray,
                 e_star: np.ndarray, tau_rem: int, tick: int = 0, budget_s: float | None = None) -> PatchOutcome:
-    """Run ``cfg.solver.couple_cascade`` (restricted, fast stages first; the exact problem last) and
-    check each gain at ``A(s)``; stop at the first certified one. Returns the certified outcome, else
-    the best verified one (smallest level), else the last. Never raises; honours ``budget_s``."""
+    """Solve in stages and check each gain at ``A(s)``; stop at the first certified one.
+
+    Stages: for each coupling threshold of ``cfg.solver.couple_cascade`` (restricted and fast first, the
+    exact problem last), each ``decay`` of ``cfg.solver.decay_cascade`` (1 = the profile's alpha;
+    smaller = a faster decay, i.e. firmer gains, which Definition 2 needs near S's boundary).
+    Returns the certified outcome, else the LMI-verified one of best :meth:`CertificateCheck.rank`,
+    else the last.
+    Never raises; honours ``budget_s``."""
     t0 = time.perf_counter()
     model, sets = cfg.teacher_model(), cfg.teacher_sets()
     budget = cfg.solver.time_limit_s if budget_s is None else budget_s
-    stages = list(cfg.solver.couple_cascade) if isinstance(solver, ReducedPatchLMI) else [0.0]
+    if isinstance(solver, ReducedPatchLMI):
+        stages = [(thr, dec) for thr in cfg.solver.couple_cascade for dec in cfg.solver.decay_cascade]
+    else:
+        stages = [(0.0, 1.0)]
     best: PatchOutcome | None = None
     last: PatchOutcome | None = None
-    for i, thr in enumerate(stages):
+    exact_done: set[float] = set()
+    no_room: set[float] = set()                   # thresholds whose ellipsoid cannot contain the state
+    stage_cost = 0.0
+    for i, (thr, dec) in enumerate(stages):
+        if dec in exact_done or thr in no_room:
+            continue
         left = budget - (time.perf_counter() - t0)
-        if left <= 0.0:
+        if left <= 0.0 or (i > 0 and left < stage_cost):
+            if last is not None and (best is not None or last.result.gain is not None):
+                break
             res = SolveResult("timeout", None, math.inf, 0.0, 0.0, detail="budget spent")
             last = PatchOutcome(res, None, i, time.perf_counter() - t0)
             break
-        res = solver.solve(s, e, e_star, tau_rem, tick, time_limit_s=left, couple_threshold=thr)
+        t_stage = time.perf_counter()
+        try:
+            res = solver.solve(s, e, e_star, tau_rem, tick, time_limit_s=left, couple_threshold=thr, decay=dec)
+        except Exception as err:  # noqa: BLE001 - a solver must not take the control path down
+            res = SolveResult("error", None, math.inf, time.perf_counter() - t_stage, 0.0, detail=repr(err))
         chk = None
         if res.gain is not None:
             chk = check_certificate(res.gain, model.A(s), model.B(s), e, e_star, tau_rem, cfg, sets)
         last = PatchOutcome(res, chk, i, time.perf_counter() - t0)
+        stage_cost = time.perf_counter() - t_stage
         if chk is not None and chk.certified:
             return last
-        if chk is not None and chk.lmi_ok and (best is None or chk.level < best.check.level):  # type: ignore[union-attr]
+        if chk is not None and chk.lmi_ok and (best is None or chk.rank() < best.check.rank()):  # type: ignore[union-attr]
             best = last
         if res.exact:
-            break
-    out = best or last
-    assert out is not None
+            exact_done.add(dec)                   # the exact problem at this decay was solved
+        if res.gain is not None and res.beta >= 1.0 - cfg.lmi.containment_margin:
+            no_room.add(thr)                      # a faster decay only shrinks the feasible set: skip it
+            if res.exact:
+                break
+    out = best or last or PatchOutcome(SolveResult("error", None, math.inf, 0.0, 0.0, detail="no stage"), None, 0, 0.0)
     out.elapsed_s = time.perf_counter() - t0
     return out
 
@@ -1210,6 +1262,10 @@ class Teacher:
         chk.gain = carried  # type: ignore[attr-defined]
         return chk
 
+    def centre(self, e: np.ndarray) -> np.ndarray:
+        """The patch centre ``e*`` for a patch starting at ``e`` (see :meth:`TeacherSets.patch_centre`)."""
+        return self.sets.patch_centre(e, self.cfg.patch.chi, self.cfg.patch.centre == "rest")
+
     def standstill(self, e: np.ndarray, s: np.ndarray) -> np.ndarray:
         """Conservative stand-still: hold height and attitude, stop moving (clipped into A)."""
         c = self.cfg.standstill
@@ -1257,7 +1313,7 @@ class Teacher:
         cfg = self.cfg
         e = np.asarray(e, dtype=float)
         s = np.asarray(s, dtype=float)
-        e_star = cfg.patch.chi * e
+        e_star = self.centre(e)
         self._pid += 1
         self.counters["triggers"] += 1
         cands: list[tuple[str, CertificateCheck]] = []
@@ -1292,7 +1348,7 @@ class Teacher:
         else:
             verified = [c for c in cands if c[1].lmi_ok]
             if verified:
-                level0, chk = min(verified, key=lambda c: c[1].level)
+                level0, chk = min(verified, key=lambda c: c[1].rank())
                 level = f"best_uncertified:{level0}"
             else:
                 level, chk = "standstill", None  # type: ignore[assignment]
@@ -1357,11 +1413,12 @@ class Teacher:
         if not self.worker.idle:
             return
         if self.at_hand is not None:
-            chk = self._check(self.at_hand, e_pred, s, self.cfg.patch.chi * e_pred, self.tau)
+            chk = self._check(self.at_hand, e_pred, s, self.centre(e_pred), self.tau)
             if chk.certified:
                 return
         self.counters["worker_requests"] += 1
-        self.worker.submit(_Request("ahead", int(tick), s.copy(), e_pred, self.cfg.patch.chi * e_pred, self.tau,
+        self.worker.submit(_Request("ahead", int(tick), s.copy(), e_pred,
+                                    self.centre(e_pred), self.tau,
                                     time_limit_s=self.cfg.solver.time_limit_s))
 
     def close(self) -> None:
@@ -1410,17 +1467,26 @@ class Teacher:
             p.adopt_pending = False
             if p.certified or not valid:
                 continue
-            chk = self._check(res.gain, e, s, p.e_star, max(p.end - tick, 1))
+            tau_rem = max(p.end - tick, 1)
+            chk = self._check(res.gain, e, s, p.e_star, tau_rem)
+            g = chk.gain  # type: ignore[attr-defined]
             if chk.certified:
-                g = chk.gain  # type: ignore[attr-defined]
                 p.gain = Gain(Q=g.Q, R=g.R, T=g.T, s=g.s, tick=g.tick, beta=g.beta, origin="adopted")
                 p.F, p.P = p.gain.F, p.gain.P
                 p.certified, p.robust, p.level = True, chk.robust_ok, "adopted"
                 self.last_verified = p.gain
                 self.counters["adopted"] += 1
+            elif chk.lmi_ok:
+                # still no certificate: keep acting with the best verified gain there is for *this* state
+                cur = self._check(p.gain, e, s, p.e_star, tau_rem) if p.gain is not None else None
+                if cur is None or not cur.lmi_ok or chk.rank() < cur.rank():
+                    p.gain = Gain(Q=g.Q, R=g.R, T=g.T, s=g.s, tick=g.tick, beta=g.beta, origin="refreshed")
+                    p.F, p.P = p.gain.F, p.gain.P
+                    p.level = "best_uncertified:refreshed"
+                    self.counters["uncertified_refreshed"] += 1
 
     def _standby(self, e: np.ndarray, s: np.ndarray, tick: int) -> TeacherAction:
-        e_star = self.cfg.patch.chi * e
+        e_star = self.centre(e)
         for level, gain in (("presolved", self.at_hand), ("default", self.default_gain)):
             if gain is None:
                 continue

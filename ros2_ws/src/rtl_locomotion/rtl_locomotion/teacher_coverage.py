@@ -20,6 +20,7 @@ import json
 import math
 import sys
 import time
+from collections import Counter
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -117,8 +118,11 @@ def _regions(failing: list[dict], cfg: TeacherConfig) -> list[str]:
         rows = np.array([it["rows"] for it in items])
         desc = ", ".join(f"row {i}: |Ce|/c in [{rows[:, i].min():.2f}, {rows[:, i].max():.2f}]"
                          for i in range(rows.shape[1]))
-        reasons = sorted({it["why"] for it in items})
-        out.append(f"{len(items)} states ({'/'.join(key)}): {desc}; fails: {', '.join(reasons)}")
+        reasons = Counter(it["why"] for it in items)
+        betas = np.array([it["beta"] for it in items if math.isfinite(it["beta"])])
+        brange = f"; beta in [{betas.min():.3g}, {betas.max():.3g}]" if betas.size else ""
+        why = ", ".join(f"{k} x{v}" for k, v in reasons.most_common())
+        out.append(f"{len(items)} states ({'/'.join(key)}): {desc}{brange}; fails: {why}")
     return out
 
 
@@ -132,7 +136,7 @@ def coverage(cfg: TeacherConfig, states: list[tuple[np.ndarray, np.ndarray]], at
     solve_t, check_t, ret = [], [], []
     failing: list[dict] = []
     for e, s in states:
-        e_star = cfg.patch.chi * e
+        e_star = sets.patch_centre(e, cfg.patch.chi, cfg.patch.centre == "rest")
         out = solve_patch(solver, cfg, s, e, e_star, tau, budget_s=max(cfg.solver.time_limit_s, 2.0))
         res, chk = out.result, out.check
         solve_t.append(out.elapsed_s)
@@ -144,9 +148,9 @@ def coverage(cfg: TeacherConfig, states: list[tuple[np.ndarray, np.ndarray]], at
             flags = (chk.certified, chk.theorem1, chk.theorem1 and chk.nominal_ok, chk.theorem1 and chk.robust_ok)
             if chk.certified:
                 ret.append(_return_steps(res.gain, A, B, e, e_star, sets, 4 * tau))
-            why = ("+".join(chk.failed()) or "level") if not chk.certified else ""
-            if not chk.contained and chk.lmi_ok:
-                why = f"containment (beta {res.beta:.3f})"
+            why = "" if chk.certified else ("unverified: " + "+".join(chk.failed()) if not chk.lmi_ok
+                                             else "containment" if not chk.contained
+                                             else "+".join(chk.failed()) or "definition2")
         counts += np.array(flags, dtype=float)
         if not flags[0]:
             failing.append({"e": [round(float(v), 4) for v in e], "yaw": round(float(s[I_YAW]), 3),

@@ -159,6 +159,23 @@ class TeacherSets:
         """``e`` inside the patch box around ``e*``."""
         return bool(np.all(np.abs(self.C @ (np.asarray(e) - np.asarray(e_star))) <= self.theta * self.c))
 
+    def patch_centre(self, e: np.ndarray, chi: float, rest: bool = True) -> np.ndarray:
+        """``e* = chi e(k)`` (paper eq. 11).
+
+        ``rest`` (default): the components that move the error by themselves (``vz`` and the angular
+        rates, which A integrates into h and the attitude) are set to 0, so ``e*`` is a rest point,
+        ``A e* = e*``. Otherwise the model of ``e^ = e - e*`` has a constant drift ``(A - I) e*`` that the
+        paper's eq. 13 leaves out. For ``e(k)`` outside S (a trigger the paper does not define) ``e(k)``
+        is first scaled back onto S's boundary, so that ``e*`` stays inside L when ``chi < eta``."""
+        e = np.asarray(e, dtype=float)
+        worst = float(np.max(self.rows(e))) if e.shape == (STATE_DIM,) else 0.0
+        out = chi * (e / worst if worst > 1.0 else e)
+        if rest and out.shape == (STATE_DIM,):
+            out = out.copy()
+            out[I_VZ] = 0.0
+            out[OMEGA] = 0.0
+        return out
+
     def in_A(self, a: np.ndarray) -> bool:
         a = np.asarray(a, dtype=float)
         return a.shape == (ACTION_DIM,) and bool(np.all(np.isfinite(a))) and bool(np.all(np.abs(self.D @ a) <= self.d))
@@ -285,6 +302,8 @@ class PatchConfig:
     gamma: float = spec(0.1, gt=0.0, le=100.0, doc="free parameter of LMI 5")
     tau: int = spec(61, ge=1, le=100000, doc="teaching horizon, control steps")
     epsilon: float = spec(0.9, gt=0.0, le=1e6, doc="free parameter of Theorem 2's tau_min")
+    centre: str = spec("rest", choices=("rest", "paper"),
+                       doc="rest: e* = chi e(k) with vz and angular rates 0 (a rest point of A); paper: chi e(k)")
 
 
 @dataclass
@@ -322,6 +341,9 @@ class SolverConfig:
                                        doc="solve stages: channels whose normalised error is below the "
                                            "threshold get their own blocks (a restriction, faster); the next "
                                            "stage runs only if the gain does not certify; 0 = exact")
+    decay_cascade: list[float] = spec([1.0, 0.6, 0.35], gt=0.0, le=1.0,
+                                      doc="then ask LMI 5 for decay alpha * this (firmer gains; still satisfies the "
+                                          "profile's LMI 5) when Definition 2 fails at the profile's alpha")
     iterative_refinement: bool = spec(False, doc="Clarabel's iterative refinement (slower; the check decides anyway)")
 
     def validate(self) -> None:

@@ -40,6 +40,7 @@ patch:
   gamma: 0.1164             # argmax of (alpha - (1 + 1/gamma) kappa) / (1 + gamma)
   tau: 43                   # >= tau_min = 42.45 (Theorem 2 at epsilon 0.7324)
   epsilon: 0.7324           # the epsilon that minimises tau_min
+  centre: rest              # e* = chi e(k) with vz and angular rates 0: a rest point of A (see docs)
 lmi:
   containment: schur        # LMI 4 as [[1, e^'], [e^, Q]] >= 0 (exact); 'paper': Q - n diag^2(e^) > 0
   certify: nominal          # certified = five LMIs at A(s(k)) + Definition 2 on the nominal model
@@ -57,6 +58,7 @@ solver:
   time_limit_s: 0.1         # background solves
   trigger_budget_s: 0.008   # the solve at the trigger tick itself (age 0) must finish within this
   couple_cascade: [0.2, 0.0]   # restricted fast stage first (channels < 0.2 decoupled), exact if needed
+  decay_cascade: [1.0, 0.6, 0.35]  # then firmer gains (alpha x this) if Definition 2 fails
   iterative_refinement: false
 worker:
   mode: thread              # thread | process | inline | off

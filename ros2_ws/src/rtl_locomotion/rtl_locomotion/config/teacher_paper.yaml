@@ -28,6 +28,7 @@ patch:
   gamma: 1.0
   tau: 10                   # Theorem 2: tau_min = 7.05 at epsilon 1
   epsilon: 1.0
+  centre: paper             # e* = chi e(k), all components (eq. 11)
 lmi:
   containment: paper        # Q - n diag^2(e^(k)) > 0, as written in Theorem 1
   certify: theorem1         # the paper's claim: the five LMIs
@@ -45,6 +46,7 @@ solver:
   time_limit_s: 0.2
   trigger_budget_s: 0.008
   couple_cascade: [0.2, 0.0]   # restricted fast stage first (channels < 0.2 decoupled), exact if needed
+  decay_cascade: [1.0, 0.6, 0.35]  # then firmer gains (alpha x this) if Definition 2 fails
   iterative_refinement: false
 worker:
   mode: thread

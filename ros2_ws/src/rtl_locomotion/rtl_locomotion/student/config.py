@@ -147,6 +147,8 @@ class LearnerConfig:
                               doc="owed updates beyond this are dropped (counted) when learning falls behind")
     frozen: bool = spec(False, doc="start frozen (no learning: evaluation)")
     idle_sleep_s: float = spec(0.002, gt=0.0, le=1.0, doc="worker wait when no update is due, s")
+    worker_nice: int = spec(10, ge=0, le=19,
+                            doc="OS nice of the worker thread (Linux): the acting thread wins a contended core")
 
 
 @dataclass

@@ -1,0 +1,128 @@
+"""Coordinator node: arbitrates between the HP-Student and the HA-Teacher every control tick.
+
+Gathers by stamp `/state/error` and `/locomotion/teacher/patch` (required), and the student's
+`/locomotion/student/action` (waited for up to ``student_wait_s`` of wall time, then decided
+without it: missing, stale, non-finite or out-of-set student actions are replaced by the
+teacher's). Publishes `/locomotion/action` (AccelStamped, the applied action) and
+`/locomotion/status` (rtl_interfaces/CoordinatorStatus: mode, reason, e, e'Pe, both candidates,
+patch age, certificate flag, counters). The state machine is :class:`Coordinator` (no ROS).
+"""
+from __future__ import annotations
+
+import time
+from typing import Any
+
+from rtl_common.dds import confine
+
+confine()
+
+import numpy as np  # noqa: E402
+from geometry_msgs.msg import AccelStamped  # noqa: E402
+from rclpy.node import Node  # noqa: E402
+from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
+
+from rtl_common.config import ConfigError  # noqa: E402
+from rtl_common.ros import run_node  # noqa: E402
+from rtl_common.ros_convert import accel_to_array, array_to_accel, seconds_of, stamp_of  # noqa: E402
+from rtl_common.sync import TickGate  # noqa: E402
+from rtl_interfaces.msg import CoordinatorStatus, TeacherPatch, TrackingError  # noqa: E402
+from rtl_locomotion.coordinator import MODE_TEACHER, Coordinator, load_coordinator_config  # noqa: E402
+from rtl_locomotion.teacher_model import TeacherAction, load_teacher_config  # noqa: E402
+from rtl_locomotion.teacher_node import tick_of  # noqa: E402
+
+QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+
+
+def teacher_action_of(msg: TeacherPatch, tick: int) -> TeacherAction:
+    return TeacherAction(action=accel_to_array(msg.action), certified=msg.certified, patch_active=msg.patch_active,
+                         patch_start=None if msg.patch_start < 0 else int(msg.patch_start),
+                         age_ticks=int(msg.age_ticks), level=msg.level, e_star=np.asarray(msg.e_star, float),
+                         tick=tick, reason=msg.reason)
+
+
+class CoordinatorNode(Node):
+    def __init__(self) -> None:
+        super().__init__("coordinator")
+        cfg_path = self.declare_parameter("config", "").value
+        teacher_profile = self.declare_parameter("teacher_config", "").value
+        self.period = float(self.declare_parameter("control_period", 0.02).value)
+        self.student_wait_s = float(self.declare_parameter("student_wait_s", 0.05).value)
+        self.coordinator = Coordinator(load_coordinator_config(cfg_path or None),
+                                       load_teacher_config(teacher_profile or None))
+        self.gate = TickGate(["error", "teacher"], optional=["student"])
+        self._pending: tuple[float, float] | None = None  # (tick time, wall time it became ready)
+        self._last_mode = ""
+        self.pub_action = self.create_publisher(AccelStamped, "/locomotion/action", QOS)
+        self.pub_status = self.create_publisher(CoordinatorStatus, "/locomotion/status", QOS)
+        self.create_subscription(TrackingError, "/state/error", self._on("error"), QOS)
+        self.create_subscription(TeacherPatch, "/locomotion/teacher/patch", self._on("teacher"), QOS)
+        self.create_subscription(AccelStamped, "/locomotion/student/action", self._on("student"), QOS)
+        self.create_timer(0.005, self._on_wait_timer)
+
+    def _on(self, name: str):
+        def callback(msg: Any) -> None:
+            self.gate.put(name, seconds_of(msg.header.stamp), msg)
+            self._try_decide()
+        return callback
+
+    def _try_decide(self, force: bool = False) -> None:
+        t = self.gate.ready()
+        if t is None:
+            self._pending = None
+            return
+        student = self.gate.latest("student")
+        if not force and (student is None or student[0] < t - 1e-4):
+            if self._pending is None or abs(self._pending[0] - t) > 1e-4:
+                self._pending = (t, time.monotonic())
+            return  # wait a little for the student's action for this very tick
+        self._pending = None
+        self.decide(t, self.gate.take(t))
+
+    def _on_wait_timer(self) -> None:
+        if self._pending is not None and time.monotonic() - self._pending[1] > self.student_wait_s:
+            self._try_decide(force=True)
+
+    def decide(self, t: float, inputs: dict[str, Any]) -> None:
+        err: TrackingError = inputs["error"]
+        tick = tick_of(t, self.period)
+        teacher = teacher_action_of(inputs["teacher"], tick)
+        student_msg = inputs.get("student")
+        student, stamp = (None, None) if student_msg is None else (
+            accel_to_array(student_msg.accel), seconds_of(student_msg.header.stamp))
+        d = self.coordinator.step(tick, t, np.asarray(err.e, float), np.asarray(err.s, float), student, stamp,
+                                  teacher)
+        out = AccelStamped(accel=array_to_accel(d.applied))
+        out.header.stamp = stamp_of(t)
+        out.header.frame_id = "base_link"
+        self.pub_action.publish(out)
+        c = d.counters
+        status = CoordinatorStatus(
+            mode=d.mode if d.source != "standstill" else "stand", reason=d.reason,
+            e=[float(v) if np.isfinite(v) else 0.0 for v in d.e], etpe=float(d.ePe) if np.isfinite(d.ePe) else -1.0,
+            student_action=array_to_accel(np.nan_to_num(d.student_action) if d.student_action is not None
+                                          else np.zeros(6)),
+            teacher_action=array_to_accel(d.teacher_action if d.teacher_action is not None else np.zeros(6)),
+            applied_action=out.accel, patch_age_ticks=max(0, int(d.patch_age or 0)), certified=d.certified,
+            teacher_steps_left=max(0, int(d.window_end - tick)) if d.mode == MODE_TEACHER and d.window_end else 0,
+            tick=tick, teacher_activations=int(c.get("patches", 0)),
+            uncertified_ticks=int(c.get("uncertified_ticks", 0)),
+            rejected_student_actions=int(sum(c.get(k, 0) for k in ("student_missing", "student_stale",
+                                                                   "student_nonfinite", "student_outside_A"))))
+        status.header.stamp = out.header.stamp
+        self.pub_status.publish(status)
+        if d.mode != self._last_mode:
+            self.get_logger().info(f"t={t:.2f} {d.mode} in charge ({d.reason}), teacher gain {d.teacher_level}, "
+                                   f"{'certified' if d.certified else 'uncertified'}")
+            self._last_mode = d.mode
+
+
+def main(args: list[str] | None = None) -> int:
+    try:
+        return run_node(CoordinatorNode, args)
+    except ConfigError as err:
+        print(f"coordinator: bad configuration: {err}")
+        return 2
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,218 @@
+"""Coordinator: every transition of the teaching window and every bad-student case (pure, no solver)."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from rtl_locomotion import coordinator as co
+from rtl_locomotion.coordinator import Coordinator, CoordinatorConfig, PatchSchedule, load_coordinator_config
+from rtl_locomotion.teacher_model import TeacherAction, load_teacher_config
+
+TAU = 5
+TCFG = load_teacher_config("default", {"patch": {"chi": 0.15, "alpha": 0.5, "tau": TAU, "epsilon": 3.0,
+                                                 "theta": 0.85}, "worker": {"mode": "off"}})
+STUDENT = np.array([0.1, 0.0, -0.2, 0.0, 0.3, 0.0])
+TEACHER = np.array([-1.0, 0.0, -2.0, 0.5, 0.0, 0.0])
+
+
+def e_with(h: float = 0.0, vx: float = 0.0) -> np.ndarray:
+    e = np.zeros(10)
+    e[0], e[4] = h, vx
+    return e
+
+
+IN_L = e_with(0.05)
+MARGIN = e_with(0.12)          # |e_h| in (0.105, 0.15]
+OUTSIDE = e_with(0.2)
+
+
+class Feed:
+    """Drives a coordinator with a teacher stub that follows its own schedule (as the real one does)."""
+
+    def __init__(self, cfg: CoordinatorConfig | None = None, tcfg=TCFG) -> None:  # noqa: ANN001
+        self.c = Coordinator(cfg or CoordinatorConfig(), tcfg)
+        self.sched = PatchSchedule(tcfg.teacher_sets(), tcfg.patch.tau, tcfg.early_handback)
+        self.tick = 0
+
+    def __call__(self, e: np.ndarray, student=STUDENT, stamp: float | None = None,  # noqa: ANN001
+                 teacher: np.ndarray | None = TEACHER, certified: bool = True) -> co.Decision:
+        ev = self.sched.update(self.tick, e)
+        ta = None
+        if teacher is not None:
+            ta = TeacherAction(action=teacher, certified=certified, patch_active=ev.mode == "teacher",
+                               patch_start=ev.window_start, age_ticks=0, level="solve", e_star=0.15 * e,
+                               tick=self.tick)
+        t = 0.02 * self.tick
+        d = self.c.step(self.tick, t, e, None, student, t if stamp is None else stamp, ta)
+        self.tick += 1
+        return d
+
+
+def test_config_loads_and_validates() -> None:
+    cfg = load_coordinator_config()
+    assert cfg.stale_after_s == pytest.approx(0.03) and cfg.hold_missing_ticks == 1
+    assert np.allclose(np.array(cfg.P), np.array(cfg.P).T)
+    with pytest.raises(ValueError, match="symmetric"):
+        load_coordinator_config(overrides={"P": [[1.0 if i == j else (1.0 if (i, j) == (0, 1) else 0.0)
+                                                  for j in range(10)] for i in range(10)]})
+
+
+def test_student_acts_by_default() -> None:
+    f = Feed()
+    for _ in range(5):
+        d = f(IN_L)
+        assert d.mode == "student" and d.source == "student" and d.reason == co.R_STUDENT
+        assert np.array_equal(d.applied, STUDENT) and d.transition_source == "student"
+    assert d.counters["student_ticks"] == 5 and d.counters.get("patches", 0) == 0
+    assert d.ePe == pytest.approx(float(IN_L @ np.array(CoordinatorConfig().P) @ IN_L))
+
+
+def test_trigger_from_L_into_margin_and_window_without_retrigger() -> None:
+    f = Feed()
+    f(IN_L)
+    d = f(MARGIN)
+    assert d.new_patch and d.reason == co.R_TRIGGER and d.mode == "teacher"
+    assert np.array_equal(d.applied, TEACHER) and d.transition_source == "teacher"
+    assert (d.window_start, d.window_end) == (1, 1 + TAU) and d.teacher_in_sync
+    # inside the window: no re-trigger, whatever e does (back in L, margin, outside S)
+    for e in (IN_L, MARGIN, OUTSIDE, IN_L):
+        d = f(e)
+        assert d.mode == "teacher" and not d.new_patch and d.reason == co.R_WINDOW
+        assert np.array_equal(d.applied, TEACHER)
+    assert d.counters["patches"] == 1
+
+
+def test_trigger_when_already_outside_S() -> None:
+    f = Feed()
+    f(IN_L)
+    d = f(OUTSIDE)
+    assert d.new_patch and d.reason == co.R_TRIGGER_OUTSIDE and d.region == "outside_S"
+    assert np.array_equal(d.applied, TEACHER)
+
+
+def test_trigger_without_previous_state() -> None:
+    d = Feed()(MARGIN)
+    assert d.new_patch and d.reason == co.R_TRIGGER_NO_PREV
+
+
+def test_repatch_at_window_end_if_outside_L_then_handback() -> None:
+    f = Feed()
+    f(IN_L)
+    f(MARGIN)                                  # tick 1: window [1, 6)
+    for _ in range(TAU - 1):
+        f(MARGIN)                              # ticks 2..5
+    d = f(MARGIN)                              # tick 6: still outside L -> new patch at once
+    assert d.new_patch and d.reason == co.R_REPATCH and (d.window_start, d.window_end) == (6, 6 + TAU)
+    for _ in range(TAU - 1):
+        f(IN_L)
+    d = f(IN_L)                                # tick 11: window over, in L -> student
+    assert d.mode == "student" and d.reason == co.R_HANDBACK and np.array_equal(d.applied, STUDENT)
+    d = f(IN_L)
+    assert d.reason == co.R_STUDENT
+    assert d.counters[co.R_REPATCH] == 1 and d.counters[co.R_HANDBACK] == 1 and d.counters["patches"] == 2
+
+
+def test_early_handback_option() -> None:
+    tcfg = load_teacher_config("default", {"patch": {"chi": 0.15, "alpha": 0.5, "tau": 20, "epsilon": 3.0,
+                                                     "theta": 0.85},
+                                           "early_handback": {"enabled": True, "min_ticks": 3, "level": 0.8}})
+    f = Feed(tcfg=tcfg)
+    f(IN_L)
+    f(MARGIN)                                  # window starts at tick 1
+    d = f(IN_L)                                # 1 tick in: below min_ticks
+    assert d.mode == "teacher"
+    f(IN_L)
+    d = f(IN_L)                                # tick 4: 3 ticks in, well inside L -> hand back early
+    assert d.mode == "student" and d.reason == co.R_EARLY
+    # off by default
+    assert not load_teacher_config("default").early_handback.enabled
+
+
+def test_missing_student_held_one_tick_then_teacher() -> None:
+    f = Feed()
+    f(IN_L)
+    d = f(IN_L, student=None)
+    assert d.reason == co.R_HELD and d.source == "student" and np.array_equal(d.applied, STUDENT)
+    d = f(IN_L, student=None)
+    assert d.reason == co.R_MISSING and d.source == "teacher" and np.array_equal(d.applied, TEACHER)
+    assert d.mode == "student" and not d.new_patch           # a replaced tick does not open a window
+    d = f(IN_L)
+    assert d.reason == co.R_STUDENT
+    # missing from the very first tick: nothing to hold
+    d = Feed()(IN_L, student=None)
+    assert d.reason == co.R_MISSING and np.array_equal(d.applied, TEACHER)
+
+
+@pytest.mark.parametrize("student, stamp, reason", [
+    (np.array([np.nan, 0, 0, 0, 0, 0]), None, co.R_NONFINITE),
+    (np.array([0, 0, np.inf, 0, 0, 0]), None, co.R_NONFINITE),
+    (np.zeros(5), None, co.R_NONFINITE),
+    (np.array([0, 0, 10.5, 0, 0, 0]), None, co.R_OUTSIDE_A),
+    (np.array([0, 0, 0, 0, 0, -25.0]), None, co.R_OUTSIDE_A),
+    (STUDENT, -1.0, co.R_STALE),
+])
+def test_bad_student_replaced_by_teacher(student, stamp, reason) -> None:  # noqa: ANN001
+    f = Feed()
+    f(IN_L)
+    d = f(IN_L, student=student, stamp=stamp)
+    assert d.reason == reason and d.source == "teacher" and np.array_equal(d.applied, TEACHER)
+    assert d.counters[reason] == 1 and d.transition_source == "teacher"
+
+
+def test_fresh_stamp_is_not_stale_and_unstamped_in_process() -> None:
+    f = Feed()
+    d = f(IN_L, stamp=0.0 - 0.02)              # one period old: fine (limit 0.03 s)
+    assert d.reason == co.R_STUDENT
+    c = Coordinator(CoordinatorConfig(), TCFG)
+    d = c.step(0, 100.0, IN_L, None, STUDENT, None, None)   # no stamp: not checked
+    assert d.reason == co.R_STUDENT
+
+
+def test_missing_teacher_action_gives_standstill_never_raises() -> None:
+    f = Feed()
+    f(IN_L)
+    d = f(MARGIN, teacher=None)
+    assert d.mode == "teacher" and d.source == "standstill" and np.array_equal(d.applied, np.zeros(6))
+    assert d.counters["teacher_missing"] == 1
+    d = f(MARGIN, teacher=np.array([0, 0, 50.0, 0, 0, 0]))   # outside A: clipped
+    assert d.applied[2] == pytest.approx(10.0) and d.counters["teacher_clipped"] == 1
+
+
+def test_invalid_state_uses_teacher_and_keeps_window() -> None:
+    f = Feed()
+    f(IN_L)
+    bad = IN_L.copy()
+    bad[3] = np.nan
+    d = f(bad)
+    assert d.reason == co.R_INVALID_STATE and d.source == "teacher" and np.isnan(d.ePe)
+    d = f(MARGIN)                                # after an invalid tick: trigger (no usable prev)
+    assert d.new_patch and d.reason == co.R_TRIGGER_NO_PREV
+
+
+def test_uncertified_teacher_ticks_counted_and_flag() -> None:
+    f = Feed()
+    f(IN_L)
+    d = f(MARGIN, certified=False)
+    assert not d.certified and d.counters["uncertified_ticks"] == 1
+    d = f(MARGIN)
+    assert d.certified and d.counters["certified_ticks"] == 1
+
+
+def test_out_of_sync_teacher_counted() -> None:
+    c = Coordinator(CoordinatorConfig(), TCFG)
+    c.step(0, 0.0, IN_L, None, STUDENT, None, None)
+    ta = TeacherAction(action=TEACHER, certified=True, patch_active=True, patch_start=0, age_ticks=0,
+                       level="solve", e_star=np.zeros(10))
+    d = c.step(1, 0.02, MARGIN, None, STUDENT, None, ta)
+    assert not d.teacher_in_sync and d.counters["teacher_out_of_sync"] == 1
+
+
+def test_deterministic_given_inputs() -> None:
+    rng = np.random.default_rng(3)
+    seq = [(e_with(rng.uniform(-0.2, 0.2), rng.uniform(-0.5, 0.5)),
+            rng.uniform(-12, 12, 6) if rng.random() > 0.2 else None) for _ in range(300)]
+    runs = []
+    for _ in range(2):
+        f = Feed()
+        runs.append([(d.mode, d.reason, tuple(d.applied)) for d in (f(e, student=a) for e, a in seq)])
+    assert runs[0] == runs[1]
