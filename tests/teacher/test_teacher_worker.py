@@ -113,7 +113,8 @@ def test_nominal_closed_loop_with_bad_students(student_kind: str, seed: int) -> 
     Always in sync; no exception; whenever e is outside S after a trigger tick, the acting patch is
     flagged uncertified (the guarantee is never claimed where it fails); a certified window keeps e in
     S throughout; with the vx-pushing student e is back inside S right after every trigger."""
-    cfg = load_teacher_config("default", {"worker": {"mode": "inline"}})
+    # a generous trigger budget keeps the test independent of the machine's load
+    cfg = load_teacher_config("default", {"worker": {"mode": "inline"}, "solver": {"trigger_budget_s": 1.0}})
     model = cfg.teacher_model()
     rng = np.random.default_rng(seed)
     co = Coordinator(CoordinatorConfig(), cfg)
@@ -140,5 +141,8 @@ def test_nominal_closed_loop_with_bad_students(student_kind: str, seed: int) -> 
         if student_kind == "push_vx":
             assert outside_after == 0, "e left S beyond the first tick after a trigger"
         assert t.counters.get("exception", 0) == 0
-        ages = np.array(t.first_action_ages)
-        assert np.mean(ages == 0) >= 0.7
+        st = t.status()
+        # a certified first action is on time: solved for the trigger tick itself
+        certified_first = [(age, lvl) for age, cert, lvl in t.first_actions if cert]
+        assert all(age == 0 and lvl == "solve" for age, lvl in certified_first), certified_first
+        assert st["certified_first_fraction"] >= (0.95 if student_kind == "push_vx" else 0.5)

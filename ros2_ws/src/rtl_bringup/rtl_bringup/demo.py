@@ -1,100 +1,237 @@
-"""The demo: what the stack can run today, on the default wild world, in lockstep.
+"""The demo: `rtl launch` of the full graph on the default wild world for one episode, then a
+Table-I-style summary and plots.
 
-Current content (grows with the project): the sim bridge with the Go2 standing under a joint PD
-hold in the wild world for a few seconds of sim time, as two processes talking over DDS
-(confined to loopback). It prints what it ran and what it measured.
+What runs today: sim bridge, sensing (state estimator, cloud to world), navigation (map, cost
+map, planner) and the leg controller with the model acceleration, in lockstep, over DDS
+confined to loopback, until the course is done (or ``--max-seconds`` of sim time). The demo's
+own monitor node records ground truth (for the metrics only), joint torques and velocities
+(motor power), the course progress, the last cost map and path. It then prints the summary and
+writes PNG plots to ``runs/demo-<time>/``: CoM vx and h with the safety-set and learning-space
+bounds, the cost map with the path, and the mode timeline (teacher/student once those run).
 """
 from __future__ import annotations
 
 import argparse
 import os
 import random
+import signal
+import subprocess
 import sys
+import threading
 import time
+from pathlib import Path
+from typing import Any
 
 from rtl_common.dds import confine
 
 confine()
 
+import numpy as np  # noqa: E402
 
-def _secs(stamp) -> float:
+
+class Recorder:
+    """In-demo monitor: the topics the summary and plots need."""
+
+    def __init__(self) -> None:
+        import rclpy
+        from nav_msgs.msg import OccupancyGrid, Odometry, Path as PathMsg
+        from sensor_msgs.msg import JointState
+
+        from rtl_interfaces.msg import CoordinatorStatus, NavStatus
+
+        self.rclpy = rclpy
+        self.ctx = rclpy.context.Context()
+        rclpy.init(context=self.ctx)
+        self.node = rclpy.create_node("demo_monitor", context=self.ctx)
+        self.exe = rclpy.executors.SingleThreadedExecutor(context=self.ctx)
+        self.exe.add_node(self.node)
+        self.odom: list[Any] = []
+        self.joints: list[Any] = []
+        self.nav: list[Any] = []
+        self.status: list[Any] = []
+        self.costmap: Any = None
+        self.path: Any = None
+        self.armed_at: float | None = None
+        sub = self.node.create_subscription
+        sub(Odometry, "/sim/ground_truth/odom", self.odom.append, 200)
+        sub(JointState, "/joint_states", self.joints.append, 200)
+        sub(NavStatus, "/nav/status", self.nav.append, 50)
+        sub(CoordinatorStatus, "/locomotion/status", self.status.append, 200)
+        sub(OccupancyGrid, "/nav/costmap", lambda m: setattr(self, "costmap", m), 2)
+        sub(PathMsg, "/nav/path", lambda m: setattr(self, "path", m), 5)
+        self._stop = threading.Event()
+        self.thread = threading.Thread(target=self._spin, daemon=True)
+        self.thread.start()
+
+    def _spin(self) -> None:
+        while not self._stop.is_set():
+            self.exe.spin_once(timeout_sec=0.05)
+
+    def close(self) -> None:
+        self._stop.set()
+        self.thread.join()
+        self.node.destroy_node()
+        self.rclpy.shutdown(context=self.ctx)
+
+
+def _secs(stamp: Any) -> float:
     return stamp.sec + stamp.nanosec * 1e-9
 
 
-def run_demo(world: str = "wild", seed: int = 0, seconds: float = 5.0, timeout: float = 120.0) -> int:
-    import rclpy
-    from nav_msgs.msg import Odometry
-    from rosgraph_msgs.msg import Clock
-    from std_srvs.srv import SetBool
+def summarize(rec: Recorder, world_name: str, seed: int, out: Path) -> dict[str, Any]:
+    from rtl_bringup.metrics import EpisodeLog, episode_metrics, heights_above_ground
+    from rtl_common.geometry import quat_to_rpy
+    from rtl_common.ros_convert import odom_arrays
+    from rtl_sim_bridge.world import generate_world, load_world_config
 
-    from rtl_common.processes import NodeProcess, stop_all
-    from rtl_interfaces.msg import SimStatus
+    world = generate_world(load_world_config(world_name), seed)
+    arrays = [odom_arrays(m) for m in rec.odom]
+    t = np.array([_secs(m.header.stamp) for m in rec.odom])
+    pos = np.array([a[0] for a in arrays])
+    rpy = np.array([quat_to_rpy(a[1]) for a in arrays])
+    v_world = np.array([a[2] for a in arrays])
+    height = heights_above_ground(pos, world.ground_height)
+    tj = np.array([_secs(m.header.stamp) for m in rec.joints])
+    tau = np.array([m.effort for m in rec.joints])
+    qd = np.array([m.velocity for m in rec.joints])
+    reached: list[float] = []
+    for m in rec.nav:
+        while len(reached) < m.reached:
+            reached.append(_secs(m.header.stamp))
+    t_start = rec.armed_at if rec.armed_at is not None else (t[0] if len(t) else 0.0)
+    log = EpisodeLog(t=t, position=pos, height=height, rpy=rpy, t_joint=tj, tau=tau, qd=qd,
+                     waypoints=world.waypoints, reached_times=reached, t_start=t_start)
+    metrics = episode_metrics(log)
+    modes = [s.mode for s in rec.status]
+    activations = rec.status[-1].teacher_activations if rec.status else 0
+    share = modes.count("teacher") / len(modes) if modes else 0.0
+    _plots(out, t, v_world, rpy, height, rec, world)
+    row = metrics.row()
+    row.update(teacher_activations=int(activations), teacher_share=share,
+               controller="coordinator" if rec.status else "model acceleration (no student/teacher yet)")
+    return row
 
+
+def _plots(out: Path, t: np.ndarray, v_world: np.ndarray, rpy: np.ndarray, height: np.ndarray, rec: Recorder,
+           world: Any) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    c, s = np.cos(rpy[:, 2]), np.sin(rpy[:, 2])
+    vx = c * v_world[:, 0] + s * v_world[:, 1]
+    eta, vx_d, h_d = 0.7, 0.4, 0.30
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(9, 5.5), sharex=True)
+    a1.plot(t, vx, lw=0.8, label="CoM vx (heading frame)")
+    a2.plot(t, height, lw=0.8, label="CoM h above ground")
+    for ax, d, half in ((a1, vx_d, 0.4), (a2, h_d, 0.15)):
+        ax.axhline(d, color="k", lw=0.8, ls="--", label="desired")
+        ax.axhspan(d - half, d + half, color="tab:green", alpha=0.08, label="safety set S")
+        ax.axhspan(d - eta * half, d + eta * half, color="tab:blue", alpha=0.08, label="learning space L")
+        ax.legend(loc="lower right", fontsize=7)
+    a1.set_ylabel("m/s")
+    a2.set_ylabel("m")
+    a2.set_xlabel("sim time (s)")
+    fig.tight_layout()
+    fig.savefig(out / "com_vx_h.png", dpi=110)
+    plt.close(fig)
+
+    fig, ax = plt.subplots(figsize=(9, 5))
+    if rec.costmap is not None:
+        info = rec.costmap.info
+        grid = np.array(rec.costmap.data, dtype=float).reshape(info.height, info.width)
+        extent = (info.origin.position.x, info.origin.position.x + info.width * info.resolution,
+                  info.origin.position.y, info.origin.position.y + info.height * info.resolution)
+        ax.imshow(np.where(grid < 0, np.nan, grid), origin="lower", extent=extent, cmap="viridis")
+    if len(t):
+        pos = np.array([[m.pose.pose.position.x, m.pose.pose.position.y] for m in rec.odom])
+        ax.plot(pos[:, 0], pos[:, 1], "w-", lw=1.2, label="robot path (ground truth)")
+    if rec.path is not None and rec.path.poses:
+        p = np.array([[q.pose.position.x, q.pose.position.y] for q in rec.path.poses])
+        ax.plot(p[:, 0], p[:, 1], "r-", lw=1.5, label="last planned path")
+    wp = np.asarray(world.waypoints)
+    ax.plot(wp[:, 0], wp[:, 1], "m*", ms=12, label="waypoints")
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.legend(loc="upper left", fontsize=7)
+    ax.set_title("last cost map (Fast Marching + obstacle proximity)")
+    fig.tight_layout()
+    fig.savefig(out / "costmap_path.png", dpi=110)
+    plt.close(fig)
+
+    fig, ax = plt.subplots(figsize=(9, 1.8))
+    if rec.status:
+        ts = np.array([_secs(m.header.stamp) for m in rec.status])
+        teacher = np.array([m.mode == "teacher" for m in rec.status], dtype=float)
+        ax.fill_between(ts, 0, teacher, step="post", color="tab:red", alpha=0.6, label="teacher")
+        ax.fill_between(ts, teacher, 1, step="post", color="tab:blue", alpha=0.4, label="student")
+        ax.legend(loc="upper right", fontsize=7)
+    else:
+        ax.text(0.5, 0.5, "no coordinator in this graph yet: model acceleration throughout",
+                ha="center", va="center", transform=ax.transAxes)
+    ax.set_yticks([])
+    ax.set_xlabel("sim time (s)")
+    ax.set_title("who is in charge")
+    fig.tight_layout()
+    fig.savefig(out / "timeline.png", dpi=110)
+    plt.close(fig)
+
+
+def run_demo(profile: str = "default", world: str = "wild", seed: int = 0, max_seconds: float = 120.0) -> int:
     os.environ.setdefault("ROS_DOMAIN_ID", str(random.Random(os.getpid()).randint(1, 100)))
-    print(f"demo: world '{world}' seed {seed}, lockstep, {seconds:g} s of sim time "
-          f"(ROS_DOMAIN_ID {os.environ['ROS_DOMAIN_ID']}, DDS on loopback)")
-    print("demo: nodes: sim_bridge (MuJoCo Go2, 500 Hz physics, sensors) + joint_hold (PD hold at the stand pose)")
-    procs = [NodeProcess("sim_bridge", "rtl_sim_bridge.bridge_node",
-                         {"mode": "lockstep", "world": world, "seed": seed, "overrides": "{start_paused: true}"},
-                         log=sys.stdout),
-             NodeProcess("joint_hold", "rtl_locomotion.joint_hold_node", log=sys.stdout)]
-    ctx = rclpy.context.Context()
-    rclpy.init(context=ctx)
-    node = rclpy.create_node("demo_monitor", context=ctx)
-    ex = rclpy.executors.SingleThreadedExecutor(context=ctx)
-    ex.add_node(node)
-    odom: list[Odometry] = []
-    status: list[SimStatus] = []
-    counts: dict[str, int] = {}
-    node.create_subscription(Odometry, "/sim/ground_truth/odom", odom.append, 100)
-    node.create_subscription(SimStatus, "/sim/status", status.append, 100)
-    for topic, msg_type in (("/clock", Clock),):
-        node.create_subscription(msg_type, topic, lambda m, t=topic: counts.__setitem__(t, counts.get(t, 0) + 1), 100)
-    code = 0
+    out = Path("runs") / f"demo-{time.strftime('%Y%m%d-%H%M%S')}"
+    out.mkdir(parents=True, exist_ok=True)
+    print(f"demo: rtl launch {profile} --world {world} --seed {seed} (lockstep; stops when the course is done "
+          f"or after {max_seconds:g} s of sim time); ROS_DOMAIN_ID {os.environ['ROS_DOMAIN_ID']}", flush=True)
+    rec = Recorder()
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    cmd = [sys.executable, "-m", "rtl_bringup.launcher", profile, "--world", world, "--seed", str(seed),
+           "--duration", str(max_seconds), "--output-dir", str(out)]
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            start_new_session=True)
+    assert proc.stdout is not None
     try:
-        pause = node.create_client(SetBool, "/sim/pause")
-        deadline = time.monotonic() + timeout
-        while not (pause.service_is_ready() and node.count_publishers("/joint_commands") >= 1):
-            ex.spin_once(timeout_sec=0.05)
-            dead = [p for p in procs if not p.alive()]
-            if dead or time.monotonic() > deadline:
-                print(f"demo: FAILED: {dead[0].name + ' died' if dead else 'nodes did not come up'}")
-                return 1
-        fut = pause.call_async(SetBool.Request(data=False))
-        wall0 = time.monotonic()
-        while not (odom and _secs(odom[-1].header.stamp) >= seconds - 1e-6):
-            ex.spin_once(timeout_sec=0.05)
-            if time.monotonic() - wall0 > timeout or not all(p.alive() for p in procs):
-                print("demo: FAILED: the run did not finish")
-                return 1
-        wall = time.monotonic() - wall0
-        z = [m.pose.pose.position.z for m in odom]
-        last = status[-1] if status else None
-        fallen = min(z) < 0.15
-        print("demo: summary")
-        print(f"  sim time          {_secs(odom[-1].header.stamp):.2f} s in {wall:.2f} s wall "
-              f"({_secs(odom[-1].header.stamp) / wall:.1f} x real time)")
-        print(f"  base height       min {min(z):.3f} m, mean {sum(z) / len(z):.3f} m, last {z[-1]:.3f} m")
-        print(f"  fall              {'YES' if fallen else 'no'}")
-        if last is not None:
-            print(f"  rejected commands {last.rejected_commands}, damping {'on' if last.damping else 'off'}")
-        print("  not yet in the demo: walking, sensing, navigation, teacher, student (later issues)")
-        code = 1 if fallen else 0
-        del fut
+        for line in proc.stdout:
+            if "[WARN]" in line and "[navigation]" not in line:
+                continue
+            print(line, end="", flush=True)
+            if line.startswith("[launch] armed") and rec.odom:
+                rec.armed_at = _secs(rec.odom[-1].header.stamp)
+        code = proc.wait()
+    except KeyboardInterrupt:
+        os.killpg(proc.pid, signal.SIGINT)
+        code = proc.wait()
     finally:
-        node.destroy_node()
-        rclpy.shutdown(context=ctx)
-        stop_all(procs)
-    return code
+        time.sleep(0.2)
+        rec.close()
+    if code != 0 or not rec.odom:
+        print(f"demo: FAILED: the launch exited with code {code}")
+        return code or 1
+    row = summarize(rec, world, seed, out)
+    print("\ndemo: summary (Table-I columns)")
+    print(f"  controller         {row['controller']}")
+    print(f"  success            {'yes' if row['success'] else 'no'}")
+    print(f"  fall               {'yes at %.1f s' % row['fall_time'] if row['is_fall'] else 'no'}")
+    print(f"  collision          {', '.join(row['collided_with']) if row['collision'] else 'no'}")
+    print(f"  waypoints          {row['num_wp']} / 4")
+    print(f"  travel time        {row['travel_time']:.1f} s")
+    print(f"  avg power          {row['avg_power']:.0f} W")
+    print(f"  total energy       {row['total_energy'] / 1000:.2f} kJ")
+    print(f"  teacher            {row['teacher_activations']} activations, {100 * row['teacher_share']:.0f} % of ticks")
+    print(f"  plots              {out}/com_vx_h.png, costmap_path.png, timeline.png")
+    return 0
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="rtl demo", description=__doc__.splitlines()[0])
+    parser.add_argument("--profile", default="default", help="launch profile (default: default)")
     parser.add_argument("--world", default="wild", help="world name or YAML path (default: wild)")
     parser.add_argument("--seed", type=int, default=0, help="world seed (default: 0)")
-    parser.add_argument("--seconds", type=float, default=5.0, help="sim seconds to run (default: 5)")
+    parser.add_argument("--max-seconds", type=float, default=120.0, help="sim seconds at most (default: 120)")
     args = parser.parse_args(argv)
-    return run_demo(args.world, args.seed, args.seconds)
+    return run_demo(args.profile, args.world, args.seed, args.max_seconds)
 
 
 if __name__ == "__main__":

@@ -243,9 +243,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--mode", choices=("realtime", "lockstep"), help="override the profile's mode")
     parser.add_argument("--duration", type=float, help="sim seconds to run after arming (0: until stopped)")
     parser.add_argument("--no-record", action="store_true", help="do not start the recorder")
+    parser.add_argument("--output-dir", help="where bags go (<dir>/<timestamp>/); default: the profile's")
     args = parser.parse_args(argv)
     overrides: dict[str, Any] = {k: v for k, v in (("world", args.world), ("seed", args.seed), ("mode", args.mode),
-                                                    ("duration_s", args.duration)) if v is not None}
+                                                    ("duration_s", args.duration),
+                                                    ("output_dir", args.output_dir)) if v is not None}
     if args.no_record:
         overrides["record"] = False
     try:

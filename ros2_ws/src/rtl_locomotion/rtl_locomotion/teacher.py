@@ -1223,6 +1223,7 @@ class Teacher:
         self.schedule = PatchSchedule(self.sets, self.tau, self.cfg.early_handback)
         self.counters: Counter[str] = Counter()
         self.first_action_ages: list[int] = []
+        self.first_actions: list[tuple[int, bool, str]] = []     # (gain age, certified, level) per patch
         self.trigger_solve_times: list[float] = []
         self.check_times: list[float] = []
         self.startup_warning = ""
@@ -1389,6 +1390,9 @@ class Teacher:
         if first:
             p.acted = True
             self.first_action_ages.append(age)
+            self.first_actions.append((age, p.certified, p.level))
+            if len(self.first_actions) > 100000:
+                del self.first_actions[:50000], self.first_action_ages[:50000]
             self.counters[f"first_age_{min(age, 5) if age >= 0 else 'none'}"] += 1
         self.counters["certified_ticks" if p.certified else "uncertified_ticks"] += 1
         return TeacherAction(action=a, certified=p.certified, patch_active=True, patch_start=p.start, age_ticks=age,
@@ -1432,11 +1436,18 @@ class Teacher:
         self.close()
 
     def status(self) -> dict[str, object]:
-        """Counters and gain-age statistics (for status messages and reports)."""
-        ages = np.array(self.first_action_ages) if self.first_action_ages else np.zeros(0)
-        return {"counters": dict(self.counters), "patches": len(ages),
+        """Counters and gain-age statistics (for status messages and reports).
+
+        ``age0_fraction``: patches whose first action used a gain solved for that very tick;
+        ``certified_first_fraction``: patches whose first action was certified (any age)."""
+        fa = self.first_actions
+        ages = np.array([a for a, _, _ in fa]) if fa else np.zeros(0)
+        cert = np.array([c for _, c, _ in fa]) if fa else np.zeros(0, dtype=bool)
+        return {"counters": dict(self.counters), "patches": len(fa),
                 "age0_fraction": float(np.mean(ages == 0)) if ages.size else math.nan,
-                "age_max": int(ages.max()) if ages.size else -1,
+                "certified_first_fraction": float(np.mean(cert)) if cert.size else math.nan,
+                "age0_certified_fraction": float(np.mean((ages == 0) & cert)) if ages.size else math.nan,
+                "age_max_certified": int(ages[cert].max()) if cert.any() else -1,
                 "default_gain": self.default_gain is not None, "warning": self.startup_warning}
 
     # --- internals -------------------------------------------------------------------------

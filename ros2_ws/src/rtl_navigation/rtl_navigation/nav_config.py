@@ -30,7 +30,7 @@ class MapConfig:
     inflation_radius: float = spec(0.20, ge=0.0, le=2.0, doc="obstacles grown by this (robot half width), m")
     min_points_per_cell: int = spec(1, ge=1, le=1000, doc="points needed before a cell counts as known")
     max_age_s: float = spec(0.5, gt=0.0, le=10.0, doc="a cloud older than this is not fused, s")
-    future_tolerance_s: float = spec(0.02, ge=0.0, le=1.0, doc="a cloud stamped later than now + this is not fused, s")
+    future_tolerance_s: float = spec(0.1, ge=0.0, le=1.0, doc="a cloud stamped later than now + this is not fused, s")
 
     def validate(self) -> None:
         for name in ("x_range", "y_range"):

@@ -21,6 +21,7 @@ from geometry_msgs.msg import PoseStamped, TwistStamped  # noqa: E402
 from nav_msgs.msg import OccupancyGrid, Odometry, Path  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
+from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import PointCloud2  # noqa: E402
 
 from rtl_common.config import ConfigError  # noqa: E402
@@ -69,9 +70,13 @@ class NavigationNode(Node):
         self.pub_cost = self.create_publisher(OccupancyGrid, "/nav/costmap", QOS)
         self.create_subscription(PointCloud2, "/sensing/points_world", self.on_cloud, QOS)
         self.create_subscription(Odometry, "/state/odom", self.on_odom, QOS)
-        self._now = 0.0
+        self.create_subscription(Clock, "/clock", self.on_clock, QOS)
+        self._now = 0.0  # sim time: the newest of /clock and the estimate
         self.get_logger().info(f"course of {len(self.cfg.waypoints.waypoints)} waypoints from world '{world}', "
                                f"re-planning at {self.cfg.planner.replan_hz:g} Hz of sim time")
+
+    def on_clock(self, msg: Clock) -> None:
+        self._now = max(self._now, seconds_of(msg.clock))
 
     def on_cloud(self, msg: PointCloud2) -> None:
         upd = self.nav.add_cloud(cloud_to_points(msg), seconds_of(msg.header.stamp), self._now)
@@ -86,7 +91,7 @@ class NavigationNode(Node):
 
     def on_odom(self, msg: Odometry) -> None:
         t = seconds_of(msg.header.stamp)
-        self._now = t
+        self._now = max(self._now, t)
         if t < self._last_plan + self.period - 1e-6:
             return
         self._last_plan = t

@@ -45,7 +45,7 @@ class CloudConfig:
     """Point-cloud processing parameters (``config/cloud.yaml``). Units: m, s."""
 
     max_age_s: float = spec(0.5, gt=0.0, le=10.0, doc="reject clouds older than this (now - stamp), s")
-    future_tolerance_s: float = spec(0.02, ge=0.0, le=1.0, doc="reject clouds stamped later than now + this, s")
+    future_tolerance_s: float = spec(0.1, ge=0.0, le=1.0, doc="reject clouds stamped later than now + this, s")
     range_min: float = spec(0.2, ge=0.0, le=10.0, doc="ROI: min horizontal distance from the base, m")
     range_max: float = spec(6.0, gt=0.0, le=50.0, doc="ROI: max horizontal distance from the base, m")
     z_min: float = spec(-0.8, ge=-10.0, le=10.0, doc="ROI: min height relative to the base, m")

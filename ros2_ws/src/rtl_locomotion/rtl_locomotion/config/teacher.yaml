@@ -11,8 +11,9 @@
 #  * kappa: the paper's mismatch bound, kept.
 #  * model.discretization zoh: the exact sampled model of h (and of the attitude): an acceleration
 #    held over the step also moves h by T^2/2 a_z. The paper's Euler model ignores it.
-# Measured (teacher_coverage, 12x12 grid of |e_h|, |e_vx| over S \ L): 100 % certified at zero attitude,
-# 100 % over random roll/pitch/yaw in +-0.2 rad; tau_min = 42.4 -> tau = 43 ticks (0.86 s).
+# Measured (`rtl teacher coverage`: 24x24 grid over S, 320 states of S \ L; x4 random attitudes): certified
+# 100 % at zero attitude, 99.8 % over random roll/pitch/yaw in +-0.2 rad (nominal Definition 2: 100 / 100 %);
+# tau_min = 42.45 -> tau = 43 ticks (0.86 s).
 profile: default
 model:
   period: 0.02              # T, s: the control period (50 Hz)
@@ -43,8 +44,8 @@ patch:
   centre: rest              # e* = chi e(k) with vz and angular rates 0: a rest point of A (see docs)
 lmi:
   containment: schur        # LMI 4 as [[1, e^'], [e^, Q]] >= 0 (exact); 'paper': Q - n diag^2(e^) > 0
-  certify: nominal          # certified = five LMIs at A(s(k)) + Definition 2 on the nominal model
-  mismatch: actuated        # robust flag: mismatch = acceleration error (in the range of B)
+  certify: robust           # certified = five LMIs at A(s(k)) + Definition 2 for every mismatch allowed
+  mismatch: actuated        # ... by Assumption 1 with kappa, the mismatch being an acceleration error (range of B)
   definition2_rows: false
   margin: 1.0e-6
   containment_margin: 1.0e-3

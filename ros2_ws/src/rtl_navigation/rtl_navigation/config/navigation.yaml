@@ -14,7 +14,8 @@ map:                          # BEV height grid and occupancy (bev_map.py)
   inflation_radius: 0.20      # m, obstacles grown by the robot's half width
   min_points_per_cell: 1      # points before a cell counts as known
   max_age_s: 0.5              # s, older clouds are not fused (map kept)
-  future_tolerance_s: 0.02    # s, clouds stamped later than now + this are not fused
+  future_tolerance_s: 0.1     # s, clouds stamped later than now + this are not fused (topics of one
+                              # tick may arrive in any order: a cloud can lead the clock by a tick)
 
 costmap:                      # Fast Marching cost map (costmap.py)
   unknown_mode: optimistic    # optimistic: unknown = free; pessimistic: unknown at unknown_speed
