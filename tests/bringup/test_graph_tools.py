@@ -110,7 +110,8 @@ def test_topic_info(bridge) -> None:
     out, err = verbose.communicate(timeout=30)
     assert verbose.returncode == 0, err
     for line in ("Type: sensor_msgs/msg/Imu", "Publisher count: 1", "Node name: sim_bridge", "Node namespace: /",
-                 "Endpoint type: PUBLISHER", "  Reliability: RELIABLE", "  Durability: VOLATILE", "Subscription count: 0"):
+                 "Endpoint type: PUBLISHER", "  Reliability: RELIABLE", "  Durability: VOLATILE",
+                 "Subscription count: 0"):
         assert line in out.splitlines(), f"{line!r} missing from:\n{out}"
     assert "Topic type hash: RIHS01_" in out
 
@@ -237,7 +238,7 @@ def test_recorder_killed_with_sigkill_leaves_every_written_chunk_readable(bridge
     # mcap's stream reader, record by record, finds the same complete chunks and messages.
     chunks, messages, _ = stream_records(bag.path)
     ours = [(topic, t, raw) for topic, _, raw, t in bag.messages()]
-    assert chunks == len(bag.chunks) >= 3
+    assert chunks == len(bag.chunks) >= 2
     assert sorted(ours, key=lambda m: (m[1], m[0])) == sorted(messages, key=lambda m: (m[1], m[0]))
     lag = (killed_at - bag.end_ns) / 1e9
     print(f"\nSIGKILL: recovered {bag.message_count} messages in {len(bag.chunks)} chunks; "

@@ -99,7 +99,8 @@ def test_bag_reads_back_message_for_message_in_rosbags_mcap_and_ours(tmp_path: P
         for topic, items in expected.items():
             for (t, raw, value), (t2, raw2, value2) in zip(items, got[topic]):
                 assert (t2, raw2) == (t, raw), f"{reader_name} {topic}"
-                assert same(value2, value), f"{reader_name} decoded {topic} differently:\n{str(value2)[:500]}\n{str(value)[:500]}"
+                assert same(value2, value), \
+                    f"{reader_name} decoded {topic} differently:\n{str(value2)[:500]}\n{str(value)[:500]}"
 
     ours = list(iter_messages(bag_dir))
     assert [(tp, ty, t) for tp, ty, _, t in ours] == sorted(((tp, ty, t) for tp, ty, _, t in msgs),

@@ -31,7 +31,8 @@ def _run(world: str, seconds: float, reference: Callable[[float, np.ndarray, flo
               "overrides": "{start_paused: true, camera_enabled: false}"}
     with nodes(("sim_bridge", "rtl_sim_bridge.bridge_node", params),
                ("leg_controller", "rtl_locomotion.leg_controller_node",
-                {"state_topic": "/sim/ground_truth/odom", "action_source": "model"})) as procs, probe() as p:
+                {"state_topic": "/sim/ground_truth/odom", "action_source": "model",
+                 "wait_for_reference": reference is not None})) as procs, probe() as p:
         pub = p.create_publisher(TwistStamped, "/nav/reference", 10)
 
         def on_odom(msg: Odometry) -> None:

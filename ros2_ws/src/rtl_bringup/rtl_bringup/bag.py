@@ -368,7 +368,6 @@ def _scan(fh: Any, bag: Bag, pos: int) -> None:
                 fh_pos = fh.tell()
                 records = _decompress_chunk(body, bag.path)
                 start, end = struct.unpack_from("<QQ", body)
-                n = 0
                 for sub_op, sub in _records(records):
                     sr = _Reader(sub, "chunk")
                     if sub_op == Op.SCHEMA:
@@ -378,7 +377,6 @@ def _scan(fh: Any, bag: Bag, pos: int) -> None:
                     elif sub_op == Op.MESSAGE:
                         cid, _, t = struct.unpack_from("<HIQ", sub)
                         _count(bag, cid, t)
-                        n += 1
                 bag.compressions.add(_Reader(body[28:], "chunk").string() or "none")
                 bag.chunks.append(_Chunk(pos, start, end))
                 fh.seek(fh_pos)
@@ -389,7 +387,12 @@ def _scan(fh: Any, bag: Bag, pos: int) -> None:
     bag.recovered = True
     if bag.message_count == 0 and stopped_at is not None:
         raise BagError(f"{bag.path}: truncated MCAP file (no footer, and no complete chunk before byte {stopped_at})")
-    where = f"{reason} at byte {stopped_at} of {bag.size}" if stopped_at is not None else "summary missing"
+    if stopped_at is None:
+        where = "data complete, summary missing"
+    elif reason == "end of file":
+        where = "the file ends after the last complete record"
+    else:
+        where = f"dropped the {reason} at byte {stopped_at} of {bag.size}"
     bag.warning = (f"{bag.path}: no footer (writer killed?); recovered {bag.message_count} messages "
                    f"in {len(bag.chunks)} complete chunks ({where})")
 
@@ -555,7 +558,7 @@ def _qos_of(channel: Channel) -> Any:
     return qos
 
 
-def play(path: str | os.PathLike[str], rate: float = 1.0, topics: Iterable[str] | None = None,
+def play(path: str | os.PathLike[str] | Bag, rate: float = 1.0, topics: Iterable[str] | None = None,
          clock: bool = True, loop: bool = False, delay: float = 0.0, clock_hz: float = 40.0,
          log: Callable[[str], None] | None = None) -> int:
     """Publish a bag's messages with their original timing (relative to the first message,
@@ -568,7 +571,9 @@ def play(path: str | os.PathLike[str], rate: float = 1.0, topics: Iterable[str] 
     """
     if rate <= 0:
         raise ValueError(f"rate must be > 0 (got {rate})")
-    bag = open_bag(path)
+    if clock_hz <= 0:
+        raise ValueError(f"clock_hz must be > 0 (got {clock_hz})")
+    bag = path if isinstance(path, Bag) else open_bag(path)
     wanted = None if topics is None else {t if t.startswith("/") else "/" + t for t in topics}
     if wanted is not None and (missing := wanted - set(bag.topics)):
         raise BagError(f"{bag.path}: no topic {', '.join(sorted(missing))} in the bag")

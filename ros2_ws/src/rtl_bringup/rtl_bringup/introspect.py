@@ -20,6 +20,7 @@ import array
 import contextlib
 import math
 import os
+import signal
 import sys
 import time
 from collections import deque
@@ -45,27 +46,34 @@ def message_to_dict(msg: Any, truncate_length: int | None = None, no_arr: bool =
     return out
 
 
+def _element_type(ftype: str) -> str:
+    """'double' of 'sequence<double>', 'sequence<double, 5>' or 'double[3]'."""
+    if ftype.startswith("sequence<"):
+        return ftype[len("sequence<"):-1].split(",", 1)[0].strip()
+    return ftype[:ftype.rindex("[")] if ftype.endswith("]") else ftype
+
+
 def _plain(value: Any, ftype: str, truncate: int | None, no_arr: bool, no_str: bool) -> Any:
-    if hasattr(value, "get_fields_and_field_types"):
+    if hasattr(value, "get_fields_and_field_types"):  # a nested message
         return message_to_dict(value, truncate, no_arr, no_str)
     if isinstance(value, str):
         if no_str:
             return f"<string length: <{len(value)}>>"
         return value[:truncate] + "..." if truncate is not None and len(value) > truncate else value
-    if isinstance(value, (bytes, bytearray)) and not ftype.startswith(("sequence", "byte[")) and len(value) == 1:
-        return value[0]
-    if isinstance(value, (list, tuple, array.array, bytes, bytearray)) or type(value).__module__ == "numpy":
-        if not hasattr(value, "__len__"):  # numpy scalar
-            return value.item()
+    if isinstance(value, (bytes, bytearray)) and ftype == "octet":  # one byte
+        return value[0] if len(value) == 1 else list(value)
+    if hasattr(value, "item") and not hasattr(value, "__len__"):  # numpy scalar
+        return value.item()
+    if isinstance(value, (list, tuple, array.array, bytes, bytearray)) or hasattr(value, "tolist"):
         if no_arr:
-            return f"<{ftype}, length: {len(value)}>"
+            if ftype.startswith("sequence<"):
+                return f"<sequence type: {_element_type(ftype)}, length: {len(value)}>"
+            return f"<array type: {ftype}>"
         items = list(value)
         cut = truncate is not None and len(items) > truncate
-        elem = ftype.split("<", 1)[-1].rstrip(">").split("[", 1)[0]
+        elem = _element_type(ftype)
         items = [_plain(v, elem, truncate, no_arr, no_str) for v in (items[:truncate] if cut else items)]
         return items + ["..."] if cut else items
-    if hasattr(value, "item") and callable(value.item):  # numpy scalar
-        return value.item()
     return value
 
 
@@ -113,6 +121,10 @@ def graph_node() -> Iterator[Any]:
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
 
+    def interrupt(*_: object) -> None:
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, interrupt)  # SIGTERM ends a command like Ctrl-C
     ctx = Context()
     rclpy.init(context=ctx)
     node = Node(f"_rtl_cli_{os.getpid()}", context=ctx, enable_rosout=False, start_parameter_services=False)
@@ -136,8 +148,10 @@ def graph_node() -> Iterator[Any]:
     try:
         yield node
     finally:
+        exe.shutdown(timeout_sec=1.0)
         node.destroy_node()
         ctx.try_shutdown()
+        signal.signal(signal.SIGTERM, previous)
 
 
 def settle(node: Any, timeout: float, minimum: float = 0.5, quiet: float = 0.5) -> None:
@@ -369,12 +383,12 @@ def bag_info(args: argparse.Namespace) -> int:
 def bag_play(args: argparse.Namespace) -> int:
     from rtl_bringup.bag import open_bag, play
 
-    if args.rate <= 0:
-        raise CliError(f"rtl bag play: --rate must be > 0 (got {args.rate:g})")
+    if args.rate <= 0 or args.clock_hz <= 0:
+        raise CliError(f"rtl bag play: --rate and --clock-hz must be > 0 (got {args.rate:g}, {args.clock_hz:g})")
     bag = open_bag(args.bag)  # errors before any ROS start-up
     if bag.warning:
         print(f"warning: {bag.warning}", file=sys.stderr)
-    n = play(args.bag, rate=args.rate, topics=args.topics, clock=not args.no_clock, loop=args.loop,
+    n = play(bag, rate=args.rate, topics=args.topics, clock=not args.no_clock, loop=args.loop,
              delay=args.delay, clock_hz=args.clock_hz, log=lambda s: print(s, flush=True))
     print(f"published {n} messages", flush=True)
     return 0

@@ -4,8 +4,9 @@ Discovers topics every ``discovery_period`` s and subscribes raw (CDR bytes, not
 deserialised) to each new one that has a publisher, with a QoS compatible with all of them
 (reliable only if every publisher is, transient-local only if every publisher is); the
 publishers' offered QoS profiles are recorded with the topic. Messages are stamped with their
-receive time on the node's ROS clock (``/clock`` when ``use_sim_time`` is true) and the
-publisher's source timestamp as publish time. SIGINT or SIGTERM finalises the bag (summary,
+receive time on the node's ROS clock (``/clock`` when ``use_sim_time`` is true; messages that
+arrive before the first ``/clock`` are dropped and counted) and the publisher's source timestamp
+as publish time. SIGINT or SIGTERM finalises the bag (summary,
 indexes, ``metadata.yaml``) and exits 0; after SIGKILL every chunk written so far still reads
 (chunks are flushed every ``flush_period`` s).
 
@@ -85,6 +86,7 @@ class RecorderNode(Node):
         self.writer = BagWriter(Path(output) if output else default_output(), compression=compression,
                                 chunk_size=chunk_size, flush_interval_s=flush_period)
         self.closed = False
+        self.unstamped = 0  # messages dropped before the first /clock (use_sim_time)
         self._subs: dict[str, Any] = {}
         self._ignored: set[str] = set()
         steady = Clock(clock_type=ClockType.STEADY_TIME)  # timers run even before /clock does
@@ -129,6 +131,9 @@ class RecorderNode(Node):
         if self.closed:
             return
         now = self.get_clock().now().nanoseconds
+        if now == 0:  # use_sim_time and no /clock yet: there is no time to stamp it with
+            self.unstamped += 1
+            return
         self.writer.write(topic, data, now, info.get("source_timestamp") or now)
 
     def close(self) -> None:
@@ -137,8 +142,9 @@ class RecorderNode(Node):
             return
         self.closed = True
         self.writer.close()
+        dropped = f", {self.unstamped} dropped before the first /clock" if self.unstamped else ""
         print(f"[recorder] bag finalised: {self.writer.directory} ({self.writer.message_count} messages, "
-              f"{len(self.writer.topics)} topics)", flush=True)
+              f"{len(self.writer.topics)} topics{dropped})", flush=True)
 
 
 def main(args: list[str] | None = None) -> int:

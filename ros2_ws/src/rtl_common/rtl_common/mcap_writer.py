@@ -101,8 +101,8 @@ def split_type_name(type_name: str) -> tuple[str, str]:
 
 
 def share_prefixes(package: str | None = None) -> list[Path]:
-    """Install prefixes to search for ``share/<pkg>/msg``: AMENT_PREFIX_PATH, sys.prefix, and
-    the prefix the Python package ``package`` is installed under (``<prefix>/lib/pythonX/...``)."""
+    """Install prefixes to search for ``share/<pkg>/msg``: AMENT_PREFIX_PATH, sys.prefix, and the
+    nearest parent of the Python package ``package``'s directory that has ``share/<package>``."""
     prefixes = [Path(p) for p in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p]
     prefixes.append(Path(sys.prefix))
     if package:
@@ -111,13 +111,9 @@ def share_prefixes(package: str | None = None) -> list[Path]:
         except (ImportError, ValueError):
             spec = None
         for location in (spec.submodule_search_locations or []) if spec else []:
-            path = Path(location).resolve()
-            for parent in path.parents:
-                if parent.name == "lib" or parent.name.startswith("python"):
-                    continue
-                if (parent / "share" / package).is_dir():
-                    prefixes.append(parent)
-                    break
+            found = next((p for p in Path(location).resolve().parents if (p / "share" / package).is_dir()), None)
+            if found is not None:
+                prefixes.append(found)
     unique: list[Path] = []
     for p in prefixes:
         if p not in unique:
@@ -666,8 +662,8 @@ class BagWriter:
                                + struct.pack("<Q", c.index_length) + _string(self.compression)
                                + struct.pack("<QQ", c.compressed_size, c.uncompressed_size))
         groups.append((Op.CHUNK_INDEX, bytes(indexes)))
-        groups.append((Op.METADATA_INDEX, _record(Op.METADATA_INDEX, struct.pack("<QQ", metadata_offset, metadata_length)
-                                                  + _string(ROSBAG2_METADATA_NAME))))
+        metadata_index = struct.pack("<QQ", metadata_offset, metadata_length) + _string(ROSBAG2_METADATA_NAME)
+        groups.append((Op.METADATA_INDEX, _record(Op.METADATA_INDEX, metadata_index)))
         summary = bytearray()
         offsets = bytearray()
         for op, data in groups:

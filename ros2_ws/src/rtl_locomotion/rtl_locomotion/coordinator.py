@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from rtl_common.config import load_yaml, spec
-from rtl_locomotion.teacher_model import (ACTION_DIM, REGION_INVALID, REGION_L, REGION_MARGIN, REGION_OUTSIDE,
+from rtl_locomotion.teacher_model import (ACTION_DIM, REGION_INVALID, REGION_L, REGION_OUTSIDE,
                                           STATE_DIM, EarlyHandbackConfig, TeacherAction, TeacherConfig,
                                           TeacherSets, load_teacher_config)
 

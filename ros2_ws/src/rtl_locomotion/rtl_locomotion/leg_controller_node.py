@@ -69,8 +69,12 @@ class LegControllerNode(Node):
         self.controller = LegController(self.cfg, robot)
         self.armed = bool(self.declare_parameter("armed", True).value)
         self.stand = hold_targets(load_joint_hold_config(), robot)
-        required = ["joints", "contacts", "state"] + (["action"] if self.action_source == "topic" else [])
-        self.gate = TickGate(required, optional=["reference"])
+        self.wait_for_reference = bool(self.declare_parameter("wait_for_reference", True).value)
+        self.awaited = (["action"] if self.action_source == "topic" else []) + \
+            (["reference"] if self.wait_for_reference else [])
+        self.gate = TickGate(["joints", "contacts", "state"] + self.awaited,
+                             optional=[] if self.wait_for_reference else ["reference"])
+        self.core = TickGate(["joints", "contacts", "state"])
         self._pending_since: float | None = None
         self._last_warn = -1e9
         self.ticks = 0
@@ -87,6 +91,7 @@ class LegControllerNode(Node):
         self.create_service(SetBool, "/locomotion/arm", self.on_arm)
         if self.action_source == "topic":
             self.create_subscription(AccelStamped, "/locomotion/action", self._on("action"), QOS)
+        if self.awaited:
             self.create_timer(0.01, self._on_wait_timer)
         privileged = " (PRIVILEGED ground truth: tests only)" if "ground_truth" in self.state_topic else ""
         self.get_logger().info(f"state from {self.state_topic}{privileged}, action from {self.action_source}, "
@@ -103,36 +108,37 @@ class LegControllerNode(Node):
 
     def _on(self, name: str):
         def callback(msg: Any) -> None:
-            self.gate.put(name, seconds_of(msg.header.stamp), msg)
+            stamp = seconds_of(msg.header.stamp)
+            self.gate.put(name, stamp, msg)
+            if name in self.core.required:
+                self.core.put(name, stamp, msg)
             self._try_tick()
         return callback
 
     def _try_tick(self, force: bool = False) -> None:
+        """Tick when every input of the tick is in; after ``action_wait_s`` without the awaited ones
+        (action, reference) tick anyway: a missing action means the model acceleration."""
         t = self.gate.ready()
-        if t is None and force:
-            t = self._ready_without_action()
         if t is not None:
             self._pending_since = None
-            self.tick(t, self.gate.take(t) if not force else self._take_without_action(t))
-        elif self.action_source == "topic" and self._ready_without_action() is not None:
+            self.core.take(t)
+            self.tick(t, self.gate.take(t))
+            return
+        t = self.core.ready()
+        if t is None:
+            return
+        if not force:
             self._pending_since = self._pending_since or time.monotonic()
-
-    def _ready_without_action(self) -> float | None:
-        stamps = [self.gate.latest(n) for n in ("joints", "contacts", "state")]
-        if any(s is None for s in stamps):
-            return None
-        t = stamps[0][0]
-        if all(abs(s[0] - t) < 1e-4 for s in stamps) and t > self.gate.last_tick + 1e-4:
-            return t
-        return None
-
-    def _take_without_action(self, t: float) -> dict[str, Any]:
+            return
+        self._pending_since = None
+        self.core.take(t)
         self.gate.last_tick = t
-        inputs = {n: self.gate.latest(n)[1] for n in ("joints", "contacts", "state")}
-        ref = self.gate.latest("reference")
-        inputs["reference"] = ref[1] if ref else None
-        inputs["action"] = None
-        return inputs
+        inputs = {n: self.gate.latest(n)[1] for n in self.core.required}
+        for name in ("reference", "action"):
+            entry = self.gate.latest(name)
+            fresh = entry is not None and (name == "reference" or abs(entry[0] - t) < 1e-4)
+            inputs[name] = entry[1] if fresh else None
+        self.tick(t, inputs)
 
     def _on_wait_timer(self) -> None:
         if self._pending_since is not None and time.monotonic() - self._pending_since > self.action_wait_s:

@@ -1,10 +1,11 @@
 """HA-Teacher: real-time patch LMI (Theorem 1), certificate check, fallback chain, solve-ahead worker.
 
-ROS-free core of issue 5 (`teacher_node.py` holds the topics). Paper Section IV-C; REFERENCE §2.
+ROS-free core of issue 5 (`teacher_node.py` holds the topics). Paper Section IV-C; REFERENCE §2;
+the choices and measurements are in ``docs/teacher.md``.
 
-At a trigger tick ``k`` the teacher fixes the patch centre ``e* = chi e(k)`` and acts with
-``a_HA(t) = F_k (e(t) - e*)``, ``F_k = R_k Q_k^-1``, for the teaching window. ``(Q_k, R_k, T_k)``
-satisfy the five LMIs of Theorem 1 at the real-time model ``A(s(k)), B``:
+At a trigger tick ``k`` the teacher fixes the patch centre ``e*`` (``chi e(k)``, made a rest point of A)
+and acts with ``a_HA(t) = F_k (e(t) - e*)``, ``F_k = R_k Q_k^-1``, for the teaching window.
+``(Q_k, R_k, T_k)`` satisfy the five LMIs of Theorem 1 at the real-time model ``A(s(k)), B(s(k))``:
 
 1. ``[[Q, R'], [R, T]] > 0``                                 (Schur block: ``T > F Q F'``)
 2. ``I - Cb Q Cb' > 0``, ``Cb = C diag(theta c)^-1``           (certified ellipsoid inside the patch box)
@@ -13,25 +14,24 @@ satisfy the five LMIs of Theorem 1 at the real-time model ``A(s(k)), B``:
    the exact Schur form of the paper's ``Q - n diag^2(e^) > 0``, which is also available)
 5. ``[[(alpha - (1 + 1/gamma) kappa) Q, Q A' + R' B'], [A Q + B R, Q / (1 + gamma)]] > 0`` (decrease)
 
-plus, by default, Definition 2 stated on the certified ellipsoid ``E = {x' Q^-1 x <= 1}`` (linear in Q):
-``alpha C_i Q C_i' <= (c_i - |C_i e*|)^2`` (i: inside S after the first step) and
-``alpha^tau C_i Q C_i' <= (eta c_i - |C_i e*|)^2`` (iii: inside L at ``k + tau``). Theorem 1's own
-condition ``theta + chi eta < 1`` keeps the patch inside S only for ``e(k)`` on L's boundary; these rows
-make the guarantee hold for every certified ``e(k)`` in S \\ L.
-
-**Objective** (so a state always gives the same gain): minimise ``beta + mu/2 |(Q~, R~, T~)|_F^2`` in
-normalised units. ``beta`` bounds ``V(k) = e^(k)' P e^(k)``: the smallest certified level of the state, i.e.
-the most room to spare; ``mu`` (small) makes the optimum unique. ``beta`` is free, so the same solve
-also yields the *best uncertified* gain when ``beta >= 1`` (the state lies outside every certified
-ellipsoid); LMIs 1, 2, 3, 5 hold for it, so it is a verified stabilising gain, flagged *uncertified*.
+**Objective** (so a state always gives the same gain): minimise ``beta`` -- it bounds the level
+``V(k) = e^(k)' P e^(k)`` of the state in its certified ellipsoid: the most room to spare -- then, with a
+small weight ``mu`` in normalised units, the largest ellipsoid (``-tr Q~``) and the smallest gain
+(``|R~|^2``, plus ``0.01 |Q~|^2`` so that the optimum is unique). ``beta`` is free, so the same solve
+also yields the *best uncertified* gain when ``beta >= 1``: LMIs 1, 2, 3, 5 hold for it, a verified
+stabilising gain whose ellipsoid does not contain the state, flagged *uncertified*.
 
 **Certificate**: a solved ``(Q, R, T)`` acts as *certified* only after :func:`check_certificate` builds
 every LMI at the actual ``A(s(k))`` in physical units and finds ``lambda_min > 0`` (with a numerical
-tolerance), ``e^' Q^-1 e^ < 1`` and the Definition 2 rows; anything else never acts as certified.
+tolerance), ``e^' Q^-1 e^ < 1`` and Definition 2 over the window (:func:`definition2`: Theorem 1's
+``theta + chi eta < 1`` keeps the patch inside S only for ``e(k)`` on L's boundary, so (i)-(iii) are
+checked directly, on the nominal model or for every mismatch of Assumption 1).
 
-The problem is built once (:class:`PatchLMI`): the conic data of Clarabel are assembled from
-precomputed basis tensors; per solve only ``A(s(k))``'s block, ``e^`` and the Definition 2 bounds are
-written into fixed arrays (no modelling layer, no re-canonicalisation).
+The problem is built once: :class:`ReducedPatchLMI` (the fast path) solves an exactly equivalent,
+smaller form; :class:`PatchLMI` the full 10-state one. Clarabel gets prebuilt sparse data; a solve
+only writes the state (and for the full form ``A(s(k))``'s block) into fixed arrays. :func:`solve_patch`
+runs the stage cascade and the checks; :class:`Teacher` adds the trigger logic, the worker and the
+fallback chain.
 """
 from __future__ import annotations
 
@@ -40,7 +40,7 @@ import math
 import threading
 import time
 from collections import Counter
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
@@ -327,7 +327,7 @@ class SolveResult:
 # --------------------------------------------------------------------------------------------
 
 class PatchLMI:
-    """The five LMIs of Theorem 1 (+ Definition 2 rows) as a fixed conic program for Clarabel.
+    """The five LMIs of Theorem 1 (+ optional Definition 2 rows) on the full 10-state problem, for Clarabel.
 
     Decision vector ``z = [svec(Q~) (55), vec(R~) (60), svec(T~) (21), beta]`` in normalised units
     ``e = N x``, ``a = M u`` (``N = diag(state_scale)``, ``M = diag(action scale from D, d)``), so that
@@ -588,7 +588,9 @@ class _Conic:
         return start
 
     def psd(self, coefs: dict[str, np.ndarray], const: np.ndarray, delta: float) -> int:
-        """``const + sum_v sum_j z_vj coefs[v][j] >= delta I`` (``coefs[v]``: (size_v, nb, nb)); returns the first row."""
+        """``const + sum_v sum_j z_vj coefs[v][j] >= delta I`` (``coefs[v]``: (size_v, nb, nb)).
+
+        Returns the first row of the block in ``b``."""
         nb = const.shape[0]
         if nb == 1:
             return self.nonneg({k: v[:, 0, 0][:, None] for k, v in coefs.items()}, const[0, :1] - delta)
@@ -1017,7 +1019,7 @@ def solve_patch(solver: "ReducedPatchLMI | PatchLMI", cfg: TeacherConfig, s: np.
         stage_cost = time.perf_counter() - t_stage
         if chk is not None and chk.certified:
             return last
-        if chk is not None and chk.lmi_ok and (best is None or chk.rank() < best.check.rank()):  # type: ignore[union-attr]
+        if chk is not None and chk.lmi_ok and (best is None or best.check is None or chk.rank() < best.check.rank()):
             best = last
         if res.exact:
             exact_done.add(dec)                   # the exact problem at this decay was solved
@@ -1393,7 +1395,7 @@ class Teacher:
             self.first_actions.append((age, p.certified, p.level))
             if len(self.first_actions) > 100000:
                 del self.first_actions[:50000], self.first_action_ages[:50000]
-            self.counters[f"first_age_{min(age, 5) if age >= 0 else 'none'}"] += 1
+            self.counters[f"first_age_{(age if age < 5 else '5+') if age >= 0 else 'none'}"] += 1
         self.counters["certified_ticks" if p.certified else "uncertified_ticks"] += 1
         return TeacherAction(action=a, certified=p.certified, patch_active=True, patch_start=p.start, age_ticks=age,
                              level=p.level, e_star=p.e_star.copy(), tick=int(tick), reason=p.reason,

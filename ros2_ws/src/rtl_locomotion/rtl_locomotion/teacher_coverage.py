@@ -186,7 +186,8 @@ def format_report(rep: CoverageReport, max_regions: int = 6) -> str:
     lines = [f"  {att}: {rep.n} states of S \\ L",
              f"    certified ({rep.certify}): {pct(rep.certified)}   theorem1: {pct(rep.theorem1)}   "
              f"nominal Def. 2: {pct(rep.nominal)}   robust Def. 2: {pct(rep.robust)}",
-             f"    solve p50 {rep.solve_p50_ms:.2f} ms, p99 {rep.solve_p99_ms:.2f} ms; check p50 {rep.check_p50_us:.0f} us;"
+             f"    solve p50 {rep.solve_p50_ms:.2f} ms, p99 {rep.solve_p99_ms:.2f} ms; "
+             f"check p50 {rep.check_p50_us:.0f} us;"
              f" nominal return to L: median {rep.return_steps_median:g} steps (tau {rep.tau})"]
     if rep.regions:
         lines.append("    failing regions:")

@@ -235,7 +235,8 @@ def best_epsilon(chi: float, alpha: float) -> tuple[float, float]:
 
 
 def decay_factor(alpha: float, kappa: float, gamma: float) -> float:
-    """Nominal contraction of ``V = e^' P e^`` per step that LMI 5 demands: ``(alpha - (1+1/gamma) kappa) / (1+gamma)``."""
+    """Nominal contraction of ``V = e^' P e^`` per step that LMI 5 demands:
+    ``(alpha - (1+1/gamma) kappa) / (1+gamma)``."""
     return (alpha - (1.0 + 1.0 / gamma) * kappa) / (1.0 + gamma)
 
 
@@ -315,7 +316,8 @@ class LmiConfig:
     certify: str = spec("robust", choices=("theorem1", "nominal", "robust"),
                         doc="certified = the five LMIs, plus Definition 2 on the nominal model or under Assumption 1")
     mismatch: str = spec("any", choices=("any", "actuated"),
-                         doc="robust check: Assumption 1 as stated, or the mismatch is an acceleration error (range of B)")
+                         doc="robust check: Assumption 1 as stated, or the mismatch is an acceleration "
+                             "error (in the range of B)")
     definition2_rows: bool = spec(False, doc="add Definition 2 (i), (iii) as rows on the ellipsoid to the solve")
     margin: float = spec(1e-6, ge=0.0, le=1e-2, doc="strictness: each LMI >= margin I (normalised units)")
     containment_margin: float = spec(1e-3, ge=0.0, lt=0.5, doc="certified only if e^' P e^ <= 1 - this")
@@ -355,8 +357,9 @@ class SolverConfig:
 class WorkerConfig:
     """The solve-ahead worker that keeps a certified patch for a nearby state at hand."""
 
-    mode: str = spec("thread", choices=("thread", "inline", "off"),
-                     doc="thread: background; inline: in observe() (deterministic); off: none")
+    mode: str = spec("thread", choices=("thread", "process", "inline", "off"),
+                     doc="thread: background; process: a child process (no GIL contention); "
+                         "inline: in observe() (deterministic); off: none")
     predict: bool = spec(True, doc="solve for the one-step extrapolation e(k) + (e(k) - e(k-1))")
 
 

@@ -2,8 +2,10 @@
 
 Subscribes `/sensing/points_world` (fused into the map) and `/state/odom` (the pose). Re-plans
 every estimate that is at least 1 / ``planner.replan_hz`` of sim time after the previous plan
-(so the rate follows sim time, also in lockstep) and publishes `/nav/reference`
-(TwistStamped: vx, wz), `/nav/path`, `/nav/status`; `/nav/occupancy` and `/nav/costmap`
+(so the rate follows sim time, also in lockstep), on the cloud of that very tick when one is due
+(``cloud_period_s``; waited for up to ``cloud_wait_s`` of wall time), so that a lockstep run is
+deterministic. Publishes `/nav/reference` (TwistStamped: vx, wz; stamped with every estimate,
+the latest plan held between re-plans), `/nav/path`, `/nav/status`; `/nav/occupancy` and `/nav/costmap`
 (nav_msgs/OccupancyGrid, frame `odom`) at ``map_publish_hz``. The waypoints come from the world
 file (``world`` parameter), so the course and the world cannot disagree.
 """
@@ -72,6 +74,12 @@ class NavigationNode(Node):
         self.create_subscription(Odometry, "/state/odom", self.on_odom, QOS)
         self.create_subscription(Clock, "/clock", self.on_clock, QOS)
         self._now = 0.0  # sim time: the newest of /clock and the estimate
+        self._ref = (0.0, 0.0)
+        self._last_cloud = -math.inf
+        self._waiting: tuple[Odometry, float] | None = None
+        self.cloud_period = float(self.declare_parameter("cloud_period_s", 0.1).value)
+        self.cloud_wait_s = float(self.declare_parameter("cloud_wait_s", 0.2).value)
+        self.create_timer(0.01, self._on_wait_timer)
         self.get_logger().info(f"course of {len(self.cfg.waypoints.waypoints)} waypoints from world '{world}', "
                                f"re-planning at {self.cfg.planner.replan_hz:g} Hz of sim time")
 
@@ -79,7 +87,12 @@ class NavigationNode(Node):
         self._now = max(self._now, seconds_of(msg.clock))
 
     def on_cloud(self, msg: PointCloud2) -> None:
-        upd = self.nav.add_cloud(cloud_to_points(msg), seconds_of(msg.header.stamp), self._now)
+        stamp = seconds_of(msg.header.stamp)
+        upd = self.nav.add_cloud(cloud_to_points(msg), stamp, max(self._now, stamp))
+        self._last_cloud = max(self._last_cloud, stamp)
+        if self._waiting is not None and stamp >= seconds_of(self._waiting[0].header.stamp) - 1e-6:
+            msg_odom, self._waiting = self._waiting[0], None
+            self._plan(msg_odom)
         if getattr(upd, "status", "ok") != "ok":
             self._log(f"cloud not fused ({upd.status}): {getattr(upd, 'reason', '')}; keeping the last map")
 
@@ -93,17 +106,42 @@ class NavigationNode(Node):
         t = seconds_of(msg.header.stamp)
         self._now = max(self._now, t)
         if t < self._last_plan + self.period - 1e-6:
+            self._publish_reference(msg.header.stamp)
             return
+        if self.cloud_period and self._last_cloud < t - 1e-6 and self._is_cloud_tick(t):
+            # Plan on the cloud of this very tick (deterministic in lockstep): wait for it briefly.
+            self._waiting = (msg, time.monotonic())
+            return
+        self._plan(msg)
+
+    def _is_cloud_tick(self, t: float) -> bool:
+        k = t / self.cloud_period
+        return abs(k - round(k)) < 1e-6
+
+    def _on_wait_timer(self) -> None:
+        if self._waiting is not None and time.monotonic() - self._waiting[1] > self.cloud_wait_s:
+            msg, self._waiting = self._waiting[0], None
+            self._log(f"no cloud for t={seconds_of(msg.header.stamp):.2f} within {self.cloud_wait_s:g} s: "
+                      "planning on the last map")
+            self._plan(msg)
+
+    def _publish_reference(self, stamp) -> None:  # noqa: ANN001
+        """The current reference, stamped with this tick (every estimate: the leg controller gates on it)."""
+        ref = TwistStamped()
+        ref.header.stamp = stamp
+        ref.header.frame_id = "base_link"
+        ref.twist.linear.x, ref.twist.angular.z = self._ref
+        self.pub_ref.publish(ref)
+
+    def _plan(self, msg: Odometry) -> None:
+        t = seconds_of(msg.header.stamp)
         self._last_plan = t
         pos, quat, _, _ = odom_arrays(msg)
         yaw = float(quat_to_rpy(quat)[2])
         step = self.nav.step(t, (float(pos[0]), float(pos[1]), yaw))
         plan, prog = step.plan, step.progress
-        ref = TwistStamped()
-        ref.header.stamp = msg.header.stamp
-        ref.header.frame_id = "base_link"
-        ref.twist.linear.x, ref.twist.angular.z = float(plan.vx), float(plan.wz)
-        self.pub_ref.publish(ref)
+        self._ref = (float(plan.vx), float(plan.wz))
+        self._publish_reference(msg.header.stamp)
         path = Path()
         path.header.stamp, path.header.frame_id = msg.header.stamp, "odom"
         for x, y, th in np.asarray(plan.path).reshape(-1, 3):

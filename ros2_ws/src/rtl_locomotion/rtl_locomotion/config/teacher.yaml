@@ -12,8 +12,8 @@
 #  * model.discretization zoh: the exact sampled model of h (and of the attitude): an acceleration
 #    held over the step also moves h by T^2/2 a_z. The paper's Euler model ignores it.
 # Measured (`rtl teacher coverage`: 24x24 grid over S, 320 states of S \ L; x4 random attitudes): certified
-# 100 % at zero attitude, 99.8 % over random roll/pitch/yaw in +-0.2 rad (nominal Definition 2: 100 / 100 %);
-# tau_min = 42.45 -> tau = 43 ticks (0.86 s).
+# (robust level) 100 % at zero attitude and 100 % over random roll/pitch/yaw in +-0.2 rad (98.1 % at
+# +-0.25 rad); tau_min = 42.45 -> tau = 43 ticks (0.86 s). The paper profile: 0 % and 0 %.
 profile: default
 model:
   period: 0.02              # T, s: the control period (50 Hz)

@@ -1,6 +1,9 @@
 # HA-Teacher with the paper's literal numbers (Section IV-C, Theorems 1-2; REFERENCE §2).
-# Measured coverage (teacher_coverage, same grid as the default profile): see docs/teacher.md;
-# with the containment LMI as the paper writes it, Q - n diag^2(e^) > 0, 0 % of S \ L is certified.
+# Measured coverage (`rtl teacher coverage paper`, the default profile's sweep: 320 states of S \ L at
+# zero attitude, 1280 with roll/pitch/yaw in +-0.2 rad): 0 % and 0 % certified. Every state fails the
+# containment LMI as the paper writes it, Q - n diag^2(e^) > 0 (its level beta is 5 to 3000, needs < 1).
+# With the exact Schur form instead (override lmi.containment: schur): 5 % at zero attitude (only the
+# states off in vx with |e_h| <= 6 mm) and 0 % over +-0.2 rad. See docs/teacher.md.
 profile: paper
 model:
   period: 0.02

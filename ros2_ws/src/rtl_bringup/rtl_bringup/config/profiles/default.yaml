@@ -20,7 +20,7 @@ health:                # expected topics and rates (Hz of sim time) before armin
     /camera/points: 10
     /state/odom: 50
     /state/error: 50
-    /nav/reference: 5
+    /nav/reference: 50
     /joint_commands: 50
 
 nodes:                 # started in this order, stopped in reverse
