@@ -45,8 +45,8 @@ def sample_messages(n: int = 300) -> list[tuple[str, str, object, int]]:
                               normal_force=rng.uniform(0, 50, 4).tolist())
             out.append(("/foot_contacts", "rtl_interfaces/msg/FootContacts", fc, t + 3))
         if i % 10 == 0:
-            pts = rng.normal(size=(2000, 3)).astype(np.float32)
-            cloud = PointCloud2(height=1, width=2000, point_step=12, row_step=24000, is_dense=True,
+            pts = rng.normal(size=(200, 3)).astype(np.float32)
+            cloud = PointCloud2(height=1, width=200, point_step=12, row_step=2400, is_dense=True,
                                 fields=[PointField(name=c, offset=4 * k, datatype=PointField.FLOAT32, count=1)
                                         for k, c in enumerate("xyz")], data=pts.tobytes())
             out.append(("/camera/points", "sensor_msgs/msg/PointCloud2", cloud, t + 4))
