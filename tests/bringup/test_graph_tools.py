@@ -244,9 +244,9 @@ def test_recorder_killed_with_sigkill_leaves_every_written_chunk_readable(bridge
     print(f"\nSIGKILL: recovered {bag.message_count} messages in {len(bag.chunks)} chunks; "
           f"last one {lag:.3f} s before the kill")
     assert 0 <= lag < 1.0, "chunks are flushed every 0.5 s: at most that much is lost"
-    span = (bag.end_ns - bag.start_ns) / 1e9
-    clock = sum(1 for m in ours if m[0] == "/clock")
-    assert abs(clock / span - RATES["/clock"]) <= 0.15 * RATES["/clock"]
+    clock = [t for topic, t, _ in ours if topic == "/clock"]
+    clock_hz = (len(clock) - 1) / ((clock[-1] - clock[0]) / 1e9)
+    assert abs(clock_hz - RATES["/clock"]) <= 0.1 * RATES["/clock"], f"/clock recorded at {clock_hz:.1f} Hz"
     r = rtl("bag", "info", str(out))
     assert r.returncode == 0 and "recovered" in r.stdout and r.stderr.startswith("warning: ")
 

@@ -17,7 +17,6 @@ import random
 import signal
 import subprocess
 import sys
-import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -29,49 +28,28 @@ confine()
 import numpy as np  # noqa: E402
 
 
-class Recorder:
-    """In-demo monitor: the topics the summary and plots need."""
+class RunData:
+    """The topics the summary and plots need, read back from the run's bag (nothing else runs
+    beside the graph, so the demo measures the graph as the launcher runs it)."""
 
-    def __init__(self) -> None:
-        import rclpy
-        from nav_msgs.msg import OccupancyGrid, Odometry, Path as PathMsg
-        from sensor_msgs.msg import JointState
+    TOPICS = ("/sim/ground_truth/odom", "/joint_states", "/nav/status", "/locomotion/status", "/nav/costmap",
+              "/nav/path")
 
-        from rtl_interfaces.msg import CoordinatorStatus, NavStatus
+    def __init__(self, bag_dir: Path) -> None:
+        from rclpy.serialization import deserialize_message
 
-        self.rclpy = rclpy
-        self.ctx = rclpy.context.Context()
-        rclpy.init(context=self.ctx)
-        self.node = rclpy.create_node("demo_monitor", context=self.ctx)
-        self.exe = rclpy.executors.SingleThreadedExecutor(context=self.ctx)
-        self.exe.add_node(self.node)
-        self.odom: list[Any] = []
-        self.joints: list[Any] = []
-        self.nav: list[Any] = []
-        self.status: list[Any] = []
-        self.costmap: Any = None
-        self.path: Any = None
+        from rtl_bringup.bag import iter_messages, message_class
+
+        lists: dict[str, list[Any]] = {t: [] for t in self.TOPICS}
+        classes: dict[str, Any] = {}
+        for topic, type_name, data, _t in iter_messages(bag_dir, topics=self.TOPICS):
+            cls = classes.setdefault(type_name, message_class(type_name))
+            lists[topic].append(deserialize_message(data, cls))
+        self.odom, self.joints = lists["/sim/ground_truth/odom"], lists["/joint_states"]
+        self.nav, self.status = lists["/nav/status"], lists["/locomotion/status"]
+        self.costmap = lists["/nav/costmap"][-1] if lists["/nav/costmap"] else None
+        self.path = lists["/nav/path"][-1] if lists["/nav/path"] else None
         self.armed_at: float | None = None
-        sub = self.node.create_subscription
-        sub(Odometry, "/sim/ground_truth/odom", self.odom.append, 200)
-        sub(JointState, "/joint_states", self.joints.append, 200)
-        sub(NavStatus, "/nav/status", self.nav.append, 50)
-        sub(CoordinatorStatus, "/locomotion/status", self.status.append, 200)
-        sub(OccupancyGrid, "/nav/costmap", lambda m: setattr(self, "costmap", m), 2)
-        sub(PathMsg, "/nav/path", lambda m: setattr(self, "path", m), 5)
-        self._stop = threading.Event()
-        self.thread = threading.Thread(target=self._spin, daemon=True)
-        self.thread.start()
-
-    def _spin(self) -> None:
-        while not self._stop.is_set():
-            self.exe.spin_once(timeout_sec=0.05)
-
-    def close(self) -> None:
-        self._stop.set()
-        self.thread.join()
-        self.node.destroy_node()
-        self.rclpy.shutdown(context=self.ctx)
 
 
 def _secs(stamp: Any) -> float:
@@ -180,35 +158,44 @@ def _plots(out: Path, t: np.ndarray, v_world: np.ndarray, rpy: np.ndarray, heigh
 
 
 def run_demo(profile: str = "default", world: str = "wild", seed: int = 0, max_seconds: float = 120.0) -> int:
+    import re
+
     os.environ.setdefault("ROS_DOMAIN_ID", str(random.Random(os.getpid()).randint(1, 100)))
     out = Path("runs") / f"demo-{time.strftime('%Y%m%d-%H%M%S')}"
     out.mkdir(parents=True, exist_ok=True)
     print(f"demo: rtl launch {profile} --world {world} --seed {seed} (lockstep; stops when the course is done "
           f"or after {max_seconds:g} s of sim time); ROS_DOMAIN_ID {os.environ['ROS_DOMAIN_ID']}", flush=True)
-    rec = Recorder()
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     cmd = [sys.executable, "-m", "rtl_bringup.launcher", profile, "--world", world, "--seed", str(seed),
            "--duration", str(max_seconds), "--output-dir", str(out)]
     proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                             start_new_session=True)
     assert proc.stdout is not None
+    bag_dir: Path | None = None
+    armed_text = ""
     try:
         for line in proc.stdout:
-            if "[WARN]" in line and "[navigation]" not in line:
+            if "[WARN]" in line and "[navigation]" not in line or "[recorder]" in line and "INFO" in line:
                 continue
             print(line, end="", flush=True)
-            if line.startswith("[launch] armed") and rec.odom:
-                rec.armed_at = _secs(rec.odom[-1].header.stamp)
+            found = re.match(r"\[launch\] bag: (.*)", line.strip())
+            if found:
+                bag_dir = Path(found.group(1))
+            armed_text += line if line.startswith("[launch] armed") else ""
         code = proc.wait()
     except KeyboardInterrupt:
         os.killpg(proc.pid, signal.SIGINT)
         code = proc.wait()
-    finally:
-        time.sleep(0.2)
-        rec.close()
-    if code != 0 or not rec.odom:
-        print(f"demo: FAILED: the launch exited with code {code}")
+    if code != 0 or bag_dir is None:
+        print(f"demo: FAILED: the launch exited with code {code}" + ("" if bag_dir else " and wrote no bag"))
         return code or 1
+    print(f"demo: reading {bag_dir} ...", flush=True)
+    rec = RunData(bag_dir)
+    armed = re.search(r"armed at sim time ([0-9.]+)", armed_text)
+    rec.armed_at = float(armed.group(1)) if armed else None
+    if not rec.odom:
+        print("demo: FAILED: the bag holds no ground truth")
+        return 1
     row = summarize(rec, world, seed, out)
     print("\ndemo: summary (Table-I columns)")
     print(f"  controller         {row['controller']}")

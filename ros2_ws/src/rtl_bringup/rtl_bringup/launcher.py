@@ -208,8 +208,10 @@ class Launch:
                 return code
             if p.arm:
                 res = mon.call(SetBool, "/locomotion/arm", SetBool.Request(data=True))
-                self.say("armed" if res is not None and res.success else "could not arm the leg controller")
             t_armed = mon.sim_time
+            if p.arm:
+                ok = res is not None and res.success
+                self.say(f"armed at sim time {t_armed:.2f} s" if ok else "could not arm the leg controller")
             while True:
                 mon.spin(0.1)
                 dead = self.dead_child()
