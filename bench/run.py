@@ -22,6 +22,7 @@ SECTIONS = {
     "sim": "bench_sim",
     "walking": "bench_walking",
     "navigation": "rtl_navigation.bench_navigation",
+    "learning": "bench_learning",
 }
 
 
