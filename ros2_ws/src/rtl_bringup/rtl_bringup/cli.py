@@ -1,11 +1,12 @@
 """`rtl`: the project's command line. Subcommands grow with the project.
 
-    rtl demo [--world W] [--seed N] [--seconds S]   run the demo (what `make demo` runs)
+    rtl demo [--world W] [--seed N] [--max-seconds S]  run the demo (what `make demo` runs)
     rtl launch [PROFILE] [--world W] [--seed N] [--mode M] [--duration S] [--no-record]
                                                     start the node graph of a launch profile
     rtl topic list|echo|hz|info ...                  inspect topics (like ros2 topic)
     rtl node list                                    list nodes (like ros2 node)
     rtl bag info|play BAG ...                        inspect and replay MCAP bags (like ros2 bag)
+    rtl teacher coverage [PROFILE ...]               certified fraction of S \\ L per teacher profile
 
 `rtl COMMAND -h` shows a command's options.
 """
@@ -18,7 +19,7 @@ def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     commands = {"demo": "rtl_bringup.demo", "launch": "rtl_bringup.launcher",
                 "topic": "rtl_bringup.introspect:topic_main", "node": "rtl_bringup.introspect:node_main",
-                "bag": "rtl_bringup.introspect:bag_main"}
+                "bag": "rtl_bringup.introspect:bag_main", "teacher": "rtl_bringup.cli:teacher_main"}
     if not argv or argv[0] in ("-h", "--help"):
         print(__doc__)
         return 0 if argv else 2
@@ -30,6 +31,16 @@ def main(argv: list[str] | None = None) -> int:
 
     module, _, function = commands[name].partition(":")
     return int(getattr(importlib.import_module(module), function or "main")(rest) or 0)
+
+
+def teacher_main(argv: list[str]) -> int:
+    """`rtl teacher coverage [PROFILE ...]`."""
+    if not argv or argv[0] != "coverage":
+        print("usage: rtl teacher coverage [PROFILE ...]", file=sys.stderr)
+        return 2
+    from rtl_locomotion.teacher_coverage import main as coverage_main
+
+    return int(coverage_main(argv[1:]) or 0)
 
 
 if __name__ == "__main__":
