@@ -1,0 +1,49 @@
+"""Teacher and coordinator nodes over DDS: a bad student's actions never reach the robot."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from geometry_msgs.msg import AccelStamped
+from std_srvs.srv import SetBool
+
+from ros_graph import nodes, probe
+from rtl_common.ros_convert import accel_to_array, seconds_of
+from rtl_interfaces.msg import CoordinatorStatus, TeacherPatch
+
+
+def _graph(kind: str) -> list[tuple[str, str, dict]]:
+    return [("sim_bridge", "rtl_sim_bridge.bridge_node",
+             {"mode": "lockstep", "world": "flat", "overrides": "{start_paused: true, camera_enabled: false}"}),
+            ("sensing", "rtl_sensing.sensing_node", {}),
+            ("teacher", "rtl_locomotion.teacher_node", {}),
+            ("coordinator", "rtl_locomotion.coordinator_node", {}),
+            ("student", "rtl_locomotion.scripted_student_node", {"kind": kind}),
+            ("leg_controller", "rtl_locomotion.leg_controller_node",
+             {"action_source": "topic", "wait_for_reference": False})]
+
+
+@pytest.mark.parametrize("kind,reason", [("nan", "student_nonfinite"), ("outside", "student_outside_A")])
+def test_bad_student_is_replaced_by_the_teacher(kind: str, reason: str) -> None:
+    with nodes(*_graph(kind)) as procs, probe() as p:
+        for topic, msg_type in (("/locomotion/status", CoordinatorStatus), ("/locomotion/action", AccelStamped),
+                                ("/locomotion/teacher/patch", TeacherPatch)):
+            p.listen(topic, msg_type)
+        pause = p.create_client(SetBool, "/sim/pause")
+        topics = ("/locomotion/action", "/locomotion/student/action", "/locomotion/teacher/patch", "/joint_commands")
+        assert p.spin_until(lambda: pause.service_is_ready() and all(p.count_publishers(t) >= 1 for t in topics),
+                            60.0, procs), "graph did not come up"
+        pause.call_async(SetBool.Request(data=False))
+        status = p.msgs["/locomotion/status"]
+        assert p.spin_until(lambda: status and seconds_of(status[-1].header.stamp) >= 3.0, 120.0, procs)
+        statuses = list(status)
+        applied = {seconds_of(m.header.stamp): accel_to_array(m.accel) for m in p.msgs["/locomotion/action"]}
+        teacher = {seconds_of(m.header.stamp): accel_to_array(m.action) for m in p.msgs["/locomotion/teacher/patch"]}
+    assert len(statuses) > 100
+    for m in statuses:
+        t = seconds_of(m.header.stamp)
+        a = applied[t]
+        assert np.all(np.isfinite(a)) and np.all(np.abs(a[:3]) <= 10.0) and np.all(np.abs(a[3:]) <= 20.0)
+        assert m.mode in ("teacher", "stand") or reason in m.reason, f"t={t}: {m.mode} {m.reason}"
+        if t in teacher:
+            np.testing.assert_allclose(a, np.clip(teacher[t], [-10] * 3 + [-20] * 3, [10] * 3 + [20] * 3))
+    assert statuses[-1].rejected_student_actions > 50, "each bad action is counted"
