@@ -155,20 +155,21 @@ def graph_node() -> Iterator[Any]:
 
 
 def settle(node: Any, timeout: float, minimum: float = 0.5, quiet: float = 0.5) -> None:
-    """Spin until the graph (nodes and topics) is unchanged for ``quiet`` s (at least ``minimum``
-    s in all, at most ``timeout``)."""
+    """Spin until discovery has settled: another node is known and the graph (nodes, topics) has
+    not changed for ``quiet`` s (at least ``minimum`` s in all). An empty graph waits ``timeout``."""
     start = time.monotonic()
+    own = (node.get_name(), node.get_namespace())
     last: Any = None
     changed = start
 
     def stable() -> bool:
         nonlocal last, changed
         now = time.monotonic()
-        snap = (tuple(sorted(node.get_node_names_and_namespaces())),
-                tuple((t, tuple(ts)) for t, ts in sorted(node.get_topic_names_and_types())))
+        nodes = tuple(sorted(n for n in node.get_node_names_and_namespaces() if tuple(n) != own))
+        snap = (nodes, tuple((t, tuple(ts)) for t, ts in sorted(node.get_topic_names_and_types())))
         if snap != last:
             last, changed = snap, now
-        return now - start >= minimum and now - changed >= quiet
+        return bool(nodes) and now - start >= minimum and now - changed >= quiet
 
     node.spin_until(stable, max(timeout, minimum))
 
@@ -414,7 +415,7 @@ def topic_main(argv: list[str]) -> int:
     p.add_argument("-t", "--show-types", action="store_true", help="also show each topic's type")
     p.add_argument("-c", "--count-topics", action="store_true", help="only print the number of topics")
     p.add_argument("--include-hidden-topics", action="store_true")
-    _timeout(p, 3.0)
+    _timeout(p, 5.0)
     p.set_defaults(run=topic_list)
     p = sub.add_parser("echo", help="print messages of a topic")
     p.add_argument("topic")
@@ -434,7 +435,7 @@ def topic_main(argv: list[str]) -> int:
     p = sub.add_parser("info", help="type and endpoints of a topic")
     p.add_argument("topic")
     p.add_argument("-v", "--verbose", action="store_true", help="node names and QoS of each endpoint")
-    _timeout(p, 3.0)
+    _timeout(p, 5.0)
     p.set_defaults(run=topic_info)
     return _dispatch(parser, argv, "rtl topic")
 
@@ -444,7 +445,7 @@ def node_main(argv: list[str]) -> int:
     p = sub.add_parser("list", help="list nodes")
     p.add_argument("-a", "--all", action="store_true", help="also hidden nodes")
     p.add_argument("-c", "--count-nodes", action="store_true", help="only print the number of nodes")
-    _timeout(p, 3.0)
+    _timeout(p, 5.0)
     p.set_defaults(run=node_list)
     return _dispatch(parser, argv, "rtl node")
 
