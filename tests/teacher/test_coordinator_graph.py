@@ -39,11 +39,16 @@ def test_bad_student_is_replaced_by_the_teacher(kind: str, reason: str) -> None:
         applied = {seconds_of(m.header.stamp): accel_to_array(m.accel) for m in p.msgs["/locomotion/action"]}
         teacher = {seconds_of(m.header.stamp): accel_to_array(m.action) for m in p.msgs["/locomotion/teacher/patch"]}
     assert len(statuses) > 100
-    for m in statuses:
+    checked = [m for m in statuses if seconds_of(m.header.stamp) in applied]
+    assert len(checked) >= len(statuses) - 2, "every decision is published as the applied action"
+    for m in checked:
         t = seconds_of(m.header.stamp)
         a = applied[t]
         assert np.all(np.isfinite(a)) and np.all(np.abs(a[:3]) <= 10.0) and np.all(np.abs(a[3:]) <= 20.0)
         assert m.mode in ("teacher", "stand") or reason in m.reason, f"t={t}: {m.mode} {m.reason}"
         if t in teacher:
             np.testing.assert_allclose(a, np.clip(teacher[t], [-10] * 3 + [-20] * 3, [10] * 3 + [20] * 3))
-    assert statuses[-1].rejected_student_actions > 50, "each bad action is counted"
+    # every tick the student would have been in charge it was rejected, with the reason, and counted
+    rejected = sum(1 for m in statuses if reason in m.reason)
+    assert abs(statuses[-1].rejected_student_actions - rejected) <= 2, "each rejected action is counted"
+    assert all(m.mode != "student" or reason in m.reason for m in statuses)

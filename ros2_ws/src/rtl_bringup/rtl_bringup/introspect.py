@@ -114,12 +114,35 @@ def _hidden(name: str) -> bool:
 
 @contextlib.contextmanager
 def graph_node() -> Iterator[Any]:
-    """A hidden node in its own context, spun by ``node.spin_for(s)`` / ``node.spin_until(...)``."""
+    """A hidden node in its own context, with ``spin_until(cond, timeout)`` and ``spin_for(s)``;
+    Ctrl-C or SIGTERM raise KeyboardInterrupt out of them."""
     confine()
     import rclpy
     from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
+
+    class CliNode(Node):
+        def __init__(self, ctx: Any) -> None:
+            super().__init__(f"_rtl_cli_{os.getpid()}", context=ctx, enable_rosout=False,
+                             start_parameter_services=False)
+            self.ctx = ctx
+            self.exe = SingleThreadedExecutor(context=ctx)
+            self.exe.add_node(self)
+
+        def spin_until(self, cond: Callable[[], bool], timeout: float) -> bool:
+            end = time.monotonic() + timeout
+            while self.ctx.ok():
+                if cond():
+                    return True
+                left = end - time.monotonic()
+                if left <= 0:
+                    return False
+                self.exe.spin_once(timeout_sec=min(0.05, left))
+            raise KeyboardInterrupt
+
+        def spin_for(self, seconds: float) -> None:
+            self.spin_until(lambda: False, seconds)
 
     def interrupt(*_: object) -> None:
         raise KeyboardInterrupt
@@ -127,28 +150,11 @@ def graph_node() -> Iterator[Any]:
     previous = signal.signal(signal.SIGTERM, interrupt)  # SIGTERM ends a command like Ctrl-C
     ctx = Context()
     rclpy.init(context=ctx)
-    node = Node(f"_rtl_cli_{os.getpid()}", context=ctx, enable_rosout=False, start_parameter_services=False)
-    exe = SingleThreadedExecutor(context=ctx)
-    exe.add_node(node)
-
-    def spin_until(cond: Callable[[], bool], timeout: float) -> bool:
-        end = time.monotonic() + timeout
-        while ctx.ok():
-            if cond():
-                return True
-            left = end - time.monotonic()
-            if left <= 0:
-                return False
-            exe.spin_once(timeout_sec=min(0.05, left))
-        raise KeyboardInterrupt
-
-    node.spin_until = spin_until
-    node.spin_for = lambda s: spin_until(lambda: False, s)
-    node.ctx = ctx
+    node = CliNode(ctx)
     try:
         yield node
     finally:
-        exe.shutdown(timeout_sec=1.0)
+        node.exe.shutdown(timeout_sec=1.0)
         node.destroy_node()
         ctx.try_shutdown()
         signal.signal(signal.SIGTERM, previous)
