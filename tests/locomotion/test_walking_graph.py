@@ -33,7 +33,8 @@ def _run(world: str, seconds: float, reference: Callable[[float, np.ndarray, flo
     with nodes(("sim_bridge", "rtl_sim_bridge.bridge_node", params),
                ("leg_controller", "rtl_locomotion.leg_controller_node",
                 {"state_topic": "/sim/ground_truth/odom", "action_source": "model",
-                 "wait_for_reference": reference is not None})) as procs, probe() as p:
+                 "wait_for_reference": reference is not None,
+                 "action_wait_s": 2.0})) as procs, probe() as p:  # the reference comes from this test process
         pub = p.create_publisher(TwistStamped, "/nav/reference", 10)
 
         def on_odom(msg: Odometry) -> None:
@@ -139,7 +140,8 @@ def test_walks_60_s_on_the_wild_course_rough_ground_without_falling() -> None:
     _no_fall(run, world.ground_height)
     travelled = np.sum(np.linalg.norm(np.diff(run["pos"][:, :2], axis=0), axis=1))
     max_x = run["pos"][:, 0].max()
-    print(f"wild 60 s: travelled {travelled:.1f} m, max x {max_x:.1f} m")
+    print(f"wild 60 s: travelled {travelled:.1f} m, max x {max_x:.1f} m, "
+          f"max |roll|, |pitch| {np.abs(run['rpy'][:, :2]).max():.2f} rad")
     assert max_x > 3.0, "it must reach the rough ground beyond the flat start (x > 1.5 m)"
     assert travelled > 0.5 * VX * 60.0
 

@@ -20,7 +20,7 @@ def _graph(world: str, navigation: bool, camera: bool) -> list[tuple[str, str, d
               {"mode": "lockstep", "world": world,
                "overrides": "{start_paused: true, camera_enabled: %s}" % ("true" if camera else "false")}),
              ("sensing", "rtl_sensing.sensing_node", {}),
-             ("leg_controller", "rtl_locomotion.leg_controller_node", {"wait_for_reference": navigation})]
+             ("leg_controller", "rtl_locomotion.leg_controller_node", {"wait_for_reference": navigation, "mode": "lockstep"})]
     if navigation:
         specs.append(("navigation", "rtl_navigation.navigation_node", {"world": world}))
     return specs

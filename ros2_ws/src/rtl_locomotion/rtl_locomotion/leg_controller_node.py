@@ -64,7 +64,10 @@ class LegControllerNode(Node):
             raise ConfigError("parameter 'action_source'", "<value>", "must be 'model' or 'topic'")
         self.vx_ref = float(self.declare_parameter("default_vx", 0.4).value)
         self.wz_ref = float(self.declare_parameter("default_wz", 0.0).value)
-        self.action_wait_s = float(self.declare_parameter("action_wait_s", 0.1).value)
+        # Wall seconds to wait for the tick's action/reference before going on without them: short
+        # in realtime (the motors must get a command every tick), long in lockstep (determinism).
+        lockstep = self.declare_parameter("mode", "realtime").value == "lockstep"
+        self.action_wait_s = float(self.declare_parameter("action_wait_s", 1.0 if lockstep else 0.1).value)
         robot = load_robot_config()
         self.controller = LegController(self.cfg, robot)
         self.armed = bool(self.declare_parameter("armed", True).value)

@@ -34,3 +34,4 @@ nodes:                 # started in this order, stopped in reverse
     takes: [world]
   - name: leg_controller
     module: rtl_locomotion.leg_controller_node
+    takes: [mode]        # lockstep: wait up to 1 s for the tick's reference (deterministic runs)
