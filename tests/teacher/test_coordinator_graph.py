@@ -11,20 +11,21 @@ from rtl_common.ros_convert import accel_to_array, seconds_of
 from rtl_interfaces.msg import CoordinatorStatus, TeacherPatch
 
 
-def _graph(kind: str) -> list[tuple[str, str, dict]]:
+def _graph(kind: str, log_dir: str = "") -> list[tuple[str, str, dict]]:
     return [("sim_bridge", "rtl_sim_bridge.bridge_node",
              {"mode": "lockstep", "world": "flat", "overrides": "{start_paused: true, camera_enabled: false}"}),
             ("sensing", "rtl_sensing.sensing_node", {}),
             ("teacher", "rtl_locomotion.teacher_node", {}),
-            ("coordinator", "rtl_locomotion.coordinator_node", {}),
+            ("coordinator", "rtl_locomotion.coordinator_node", {"log_dir": log_dir}),
             ("student", "rtl_locomotion.scripted_student_node", {"kind": kind}),
             ("leg_controller", "rtl_locomotion.leg_controller_node",
              {"action_source": "topic", "wait_for_reference": False})]
 
 
 @pytest.mark.parametrize("kind,reason", [("nan", "student_nonfinite"), ("outside", "student_outside_A")])
-def test_bad_student_is_replaced_by_the_teacher(kind: str, reason: str) -> None:
-    with nodes(*_graph(kind)) as procs, probe() as p:
+def test_bad_student_is_replaced_by_the_teacher(kind: str, reason: str, tmp_path) -> None:
+    log_dir = tmp_path / "coordinator"
+    with nodes(*_graph(kind, str(log_dir))) as procs, probe() as p:
         for topic, msg_type in (("/locomotion/status", CoordinatorStatus), ("/locomotion/action", AccelStamped),
                                 ("/locomotion/teacher/patch", TeacherPatch)):
             p.listen(topic, msg_type)
@@ -52,3 +53,13 @@ def test_bad_student_is_replaced_by_the_teacher(kind: str, reason: str) -> None:
     rejected = sum(1 for m in statuses if reason in m.reason)
     assert abs(statuses[-1].rejected_student_actions - rejected) <= 2, "each rejected action is counted"
     assert all(m.mode != "student" or reason in m.reason for m in statuses)
+    # the coordinator's own arbitration log, finalised at shutdown, holds every decision
+    from rclpy.serialization import deserialize_message
+
+    from rtl_bringup.bag import info, iter_messages
+
+    counts = info(log_dir)["topics"] if "topics" in info(log_dir) else None
+    logged = [deserialize_message(d, CoordinatorStatus)
+              for _, _, d, _ in iter_messages(log_dir, topics=["/locomotion/status"])]
+    assert len(logged) >= len(statuses), f"arbitration log has {len(logged)} of {len(statuses)} decisions ({counts})"
+    assert {m.reason for m in logged} >= {m.reason for m in statuses}

@@ -6,6 +6,11 @@ without it: missing, stale, non-finite or out-of-set student actions are replace
 teacher's). Publishes `/locomotion/action` (AccelStamped, the applied action) and
 `/locomotion/status` (rtl_interfaces/CoordinatorStatus: mode, reason, e, e'Pe, both candidates,
 patch age, certificate flag, counters). The state machine is :class:`Coordinator` (no ROS).
+
+With ``log_dir`` set, the coordinator also writes its own arbitration stream to an MCAP bag
+there (rosbag2 layout, :mod:`rtl_common.mcap_writer`): every input it decided on (the error,
+the teacher's patch, the student's action) and every decision (status and applied action), so
+the safety layer's record never depends on another process.
 """
 from __future__ import annotations
 
@@ -58,6 +63,14 @@ class CoordinatorNode(Node):
         self.create_subscription(TeacherPatch, "/locomotion/teacher/patch", self._on("teacher"), QOS)
         self.create_subscription(AccelStamped, "/locomotion/student/action", self._on("student"), QOS)
         self.create_timer(0.005, self._on_wait_timer)
+        log_dir = self.declare_parameter("log_dir", "").value
+        self.log = None
+        if log_dir:
+            from rtl_common.mcap_writer import BagWriter
+
+            self.log = BagWriter(log_dir)
+            self.create_timer(0.5, self.log.flush_if_due)
+            self.get_logger().info(f"arbitration log: {self.log.path}")
 
     def _on(self, name: str):
         def callback(msg: Any) -> None:
@@ -110,10 +123,23 @@ class CoordinatorNode(Node):
                                                                    "student_nonfinite", "student_outside_A"))))
         status.header.stamp = out.header.stamp
         self.pub_status.publish(status)
+        if self.log is not None:
+            t_ns = int(round(t * 1e9))
+            self.log.write_message("/state/error", err, t_ns)
+            self.log.write_message("/locomotion/teacher/patch", inputs["teacher"], t_ns)
+            if student_msg is not None:
+                self.log.write_message("/locomotion/student/action", student_msg, t_ns)
+            self.log.write_message("/locomotion/status", status, t_ns)
+            self.log.write_message("/locomotion/action", out, t_ns)
         if d.mode != self._last_mode:
             self.get_logger().info(f"t={t:.2f} {d.mode} in charge ({d.reason}), teacher gain {d.teacher_level}, "
                                    f"{'certified' if d.certified else 'uncertified'}")
             self._last_mode = d.mode
+
+
+    def close(self) -> None:
+        if self.log is not None:
+            self.log.close()
 
 
 def main(args: list[str] | None = None) -> int:
