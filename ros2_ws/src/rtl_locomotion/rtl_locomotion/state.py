@@ -12,11 +12,11 @@ from typing import Any
 
 import numpy as np
 
+from rtl_common import tracking
 from rtl_common.geometry import quat_to_matrix, quat_to_rpy, rot_z  # also re-exported from here
+from rtl_common.tracking import (I_H, I_PITCH, I_ROLL, I_VX, I_VY, I_VZ, I_WX, I_WY, I_WZ, I_YAW,  # noqa: F401
+                                 STATE_DIM, tracking_error)
 from rtl_locomotion.locomotion_config import LocomotionConfig
-
-STATE_DIM = 10
-I_H, I_ROLL, I_PITCH, I_YAW, I_VX, I_VY, I_VZ, I_WX, I_WY, I_WZ = range(STATE_DIM)
 
 
 @dataclass
@@ -71,15 +71,4 @@ class RobotState:
 
 def desired_state(vx_ref: float, wz_ref: float, cfg: LocomotionConfig) -> np.ndarray:
     """s_d: h = cfg.desired.height, vx = vx_ref, wz = wz_ref, all else 0."""
-    sd = np.zeros(STATE_DIM)
-    sd[I_H] = cfg.desired.height
-    sd[I_VX] = vx_ref
-    sd[I_WZ] = wz_ref
-    return sd
-
-
-def tracking_error(s: np.ndarray, s_d: np.ndarray) -> np.ndarray:
-    """e = s - s_d with e_yaw = 0 (heading is steered through wz)."""
-    e = np.asarray(s, dtype=float) - np.asarray(s_d, dtype=float)
-    e[I_YAW] = 0.0
-    return e
+    return tracking.desired_state(vx_ref, wz_ref, cfg.desired.height)

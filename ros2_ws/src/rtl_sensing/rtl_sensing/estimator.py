@@ -41,11 +41,11 @@ import numpy as np
 
 from rtl_common.config import load_yaml, spec
 from rtl_common.geometry import quat_to_matrix, quat_to_rpy, rot_z
+from rtl_common.tracking import (I_H, I_PITCH, I_ROLL, I_VX, I_VY, I_VZ, I_WX, I_WY, I_WZ, I_YAW,  # noqa: F401
+                                 STATE_DIM, desired_state, state_vector, tracking_error)
 
 CONFIG = Path(__file__).with_name("config") / "estimator.yaml"
 LEG_NAMES: tuple[str, ...] = ("FR", "FL", "RR", "RL")  # same order as rtl_sim_bridge.go2_model
-STATE_DIM = 10
-I_H, I_ROLL, I_PITCH, I_YAW, I_VX, I_VY, I_VZ, I_WX, I_WY, I_WZ = range(STATE_DIM)
 
 
 # ----------------------------------------------------------------------------- configuration
@@ -73,31 +73,6 @@ class EstimatorConfig:
 def load_estimator_config(path: str | Path | None = None, overrides: dict | None = None) -> EstimatorConfig:
     """Load ``config/estimator.yaml`` (or ``path``) with optional overrides."""
     return load_yaml(EstimatorConfig, path or CONFIG, overrides)
-
-
-def state_vector(height: float, quat_wxyz: Sequence[float], v_world: Sequence[float],
-                 w_body: Sequence[float]) -> np.ndarray:
-    """s = [h, roll, pitch, yaw, vx, vy, vz, wx, wy, wz]; velocities in the heading frame."""
-    rpy = quat_to_rpy(quat_wxyz)
-    r_wb = quat_to_matrix(quat_wxyz)
-    r_hw = rot_z(float(rpy[2])).T                      # world -> heading
-    v_h = r_hw @ np.asarray(v_world, dtype=float)
-    w_h = r_hw @ (r_wb @ np.asarray(w_body, dtype=float))
-    return np.concatenate(([float(height)], rpy, v_h, w_h))
-
-
-def desired_state(vx_ref: float, wz_ref: float, height: float = 0.30) -> np.ndarray:
-    """s_d = [height, 0, 0, 0, vx_ref, 0, 0, 0, 0, wz_ref]."""
-    sd = np.zeros(STATE_DIM)
-    sd[I_H], sd[I_VX], sd[I_WZ] = height, vx_ref, wz_ref
-    return sd
-
-
-def tracking_error(s: np.ndarray, s_d: np.ndarray) -> np.ndarray:
-    """e = s - s_d, with e_yaw = 0 (heading is steered through wz)."""
-    e = np.asarray(s, dtype=float) - np.asarray(s_d, dtype=float)
-    e[I_YAW] = 0.0
-    return e
 
 
 # ----------------------------------------------------------------------------- leg kinematics
