@@ -25,6 +25,8 @@ from rtl_common.dds import confine
 
 confine()
 
+from rtl_common.ros_convert import seconds_of  # noqa: E402
+
 import numpy as np  # noqa: E402
 
 
@@ -52,10 +54,6 @@ class RunData:
         self.armed_at: float | None = None
 
 
-def _secs(stamp: Any) -> float:
-    return stamp.sec + stamp.nanosec * 1e-9
-
-
 def summarize(rec: Recorder, world_name: str, seed: int, out: Path) -> dict[str, Any]:
     from rtl_bringup.metrics import EpisodeLog, episode_metrics, heights_above_ground
     from rtl_common.geometry import quat_to_rpy
@@ -64,18 +62,18 @@ def summarize(rec: Recorder, world_name: str, seed: int, out: Path) -> dict[str,
 
     world = generate_world(load_world_config(world_name), seed)
     arrays = [odom_arrays(m) for m in rec.odom]
-    t = np.array([_secs(m.header.stamp) for m in rec.odom])
+    t = np.array([seconds_of(m.header.stamp) for m in rec.odom])
     pos = np.array([a[0] for a in arrays])
     rpy = np.array([quat_to_rpy(a[1]) for a in arrays])
     v_world = np.array([a[2] for a in arrays])
     height = heights_above_ground(pos, world.ground_height)
-    tj = np.array([_secs(m.header.stamp) for m in rec.joints])
+    tj = np.array([seconds_of(m.header.stamp) for m in rec.joints])
     tau = np.array([m.effort for m in rec.joints])
     qd = np.array([m.velocity for m in rec.joints])
     reached: list[float] = []
     for m in rec.nav:
         while len(reached) < m.reached:
-            reached.append(_secs(m.header.stamp))
+            reached.append(seconds_of(m.header.stamp))
     t_start = rec.armed_at if rec.armed_at is not None else (t[0] if len(t) else 0.0)
     log = EpisodeLog(t=t, position=pos, height=height, rpy=rpy, t_joint=tj, tau=tau, qd=qd,
                      waypoints=world.waypoints, reached_times=reached, t_start=t_start)
@@ -141,7 +139,7 @@ def _plots(out: Path, t: np.ndarray, v_world: np.ndarray, rpy: np.ndarray, heigh
 
     fig, ax = plt.subplots(figsize=(9, 1.8))
     if rec.status:
-        ts = np.array([_secs(m.header.stamp) for m in rec.status])
+        ts = np.array([seconds_of(m.header.stamp) for m in rec.status])
         teacher = np.array([m.mode == "teacher" for m in rec.status], dtype=float)
         ax.fill_between(ts, 0, teacher, step="post", color="tab:red", alpha=0.6, label="teacher")
         ax.fill_between(ts, teacher, 1, step="post", color="tab:blue", alpha=0.4, label="student")

@@ -28,11 +28,9 @@ from rtl_common.dds import confine
 
 confine()
 
+from rtl_common.ros_convert import seconds_of  # noqa: E402
+
 EXIT_OK, EXIT_CHILD_DIED, EXIT_CONFIG, EXIT_HEALTH = 0, 1, 2, 3
-
-
-def _secs(stamp: Any) -> float:
-    return stamp.sec + stamp.nanosec * 1e-9
 
 
 class Monitor:
@@ -62,7 +60,7 @@ class Monitor:
             pass
 
     def _on_clock(self, msg: Any) -> None:
-        self.sim_time = _secs(msg.clock)
+        self.sim_time = seconds_of(msg.clock)
         if "/clock" in self.arrivals:
             self.arrivals["/clock"].append(self.sim_time)
 

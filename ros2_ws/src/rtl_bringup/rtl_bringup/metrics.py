@@ -12,13 +12,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-COPPER_LOSS = 1.3  # W / (N m)^2, REFERENCE §4
-
-
-def motor_power(tau: np.ndarray, qd: np.ndarray, copper_loss: float = COPPER_LOSS) -> np.ndarray:
-    """Motor power (W) per sample: ``tau``, ``qd`` of shape (T, 12) (N m, rad/s) -> (T,)."""
-    tau, qd = np.atleast_2d(tau), np.atleast_2d(qd)
-    return np.maximum(tau * qd + copper_loss * tau ** 2, 0.0).sum(axis=1)
+from rtl_locomotion.student.reward import motor_power_samples as motor_power  # (T, 12) -> (T,), W
 
 
 def integrate(t: np.ndarray, y: np.ndarray) -> float:
@@ -85,7 +79,7 @@ def episode_metrics(log: EpisodeLog, time_limit: float = float("inf"), min_heigh
         end = min(end, fall)
     travel = (reached[-1] - log.t_start) if n_wp else (end - log.t_start)
     mask = (log.t_joint >= log.t_start) & (log.t_joint <= end + 1e-9)
-    power = motor_power(log.tau[mask], log.qd[mask])
+    power = motor_power(np.atleast_2d(log.tau[mask]), np.atleast_2d(log.qd[mask]))
     energy = integrate(log.t_joint[mask], power)
     duration = max(end - log.t_start, 1e-9)
     names = sorted({name for time, name in log.collisions if log.t_start <= time <= end + 1e-9})

@@ -35,7 +35,7 @@ from std_srvs.srv import SetBool  # noqa: E402
 
 from rtl_common.config import ConfigError  # noqa: E402
 from rtl_common.ros import run_node  # noqa: E402
-from rtl_common.ros_convert import seconds_of, stamp_of  # noqa: E402
+from rtl_common.ros_convert import odometry, seconds_of, stamp_of  # noqa: E402
 from rtl_interfaces.msg import FootContacts, JointCommands, SimStatus  # noqa: E402
 from rtl_interfaces.srv import ResetSim, StepSim  # noqa: E402
 from rtl_sim_bridge.go2_model import JOINT_NAMES, LEG_NAMES  # noqa: E402
@@ -227,19 +227,7 @@ class SimBridgeNode(Node):
 
     def publish_truth(self, stamp: Time) -> None:
         gt = self.sim.ground_truth()
-        odom = Odometry()
-        odom.header.stamp = stamp
-        odom.header.frame_id = "odom"
-        odom.child_frame_id = "base_link"
-        p, q = odom.pose.pose.position, odom.pose.pose.orientation
-        p.x, p.y, p.z = gt.pos
-        q.w, q.x, q.y, q.z = gt.quat_wxyz
-        # Odometry twist is in the child frame: rotate the world velocity into the base frame.
-        rot = self.sim.data.xmat[self.sim._base].reshape(3, 3)
-        v_body = rot.T @ gt.lin_vel_world
-        t = odom.twist.twist
-        t.linear.x, t.linear.y, t.linear.z = v_body
-        t.angular.x, t.angular.y, t.angular.z = gt.ang_vel_body
+        odom = odometry(gt.stamp, gt.pos, gt.quat_wxyz, gt.lin_vel_world, gt.ang_vel_body)
         self.pub_odom.publish(odom)
         tf = TransformStamped()
         tf.header = odom.header

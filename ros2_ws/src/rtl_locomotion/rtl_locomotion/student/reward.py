@@ -37,14 +37,18 @@ I_H = 0
 RPY = slice(1, 4)
 
 
-def motor_power(tau: np.ndarray, qd: np.ndarray, copper_loss: float = 1.3) -> float:
-    """``sum_j max(tau_j qd_j + L tau_j^2, 0)`` (W); rows of 2-D inputs (sub-steps) are averaged."""
+def motor_power_samples(tau: np.ndarray, qd: np.ndarray, copper_loss: float = 1.3) -> np.ndarray:
+    """``sum_j max(tau_j qd_j + L tau_j^2, 0)`` (W) per row of ``tau``, ``qd`` (N m, rad/s)."""
     tau = np.asarray(tau, dtype=float)
     qd = np.asarray(qd, dtype=float)
     if tau.shape != qd.shape:
         raise ValueError(f"tau and qd must have the same shape ({tau.shape} != {qd.shape})")
-    p = np.maximum(tau * qd + copper_loss * tau * tau, 0.0).sum(axis=-1)
-    return float(np.mean(p))
+    return np.maximum(tau * qd + copper_loss * tau * tau, 0.0).sum(axis=-1)
+
+
+def motor_power(tau: np.ndarray, qd: np.ndarray, copper_loss: float = 1.3) -> float:
+    """Motor power (W); rows of 2-D inputs (sub-steps) are averaged."""
+    return float(np.mean(motor_power_samples(tau, qd, copper_loss)))
 
 
 @dataclass
