@@ -116,7 +116,7 @@ def test_trots_60_s_on_flat_ground_tracking_vx_and_h() -> None:
 def _course_pursuit(waypoints: list[tuple[float, float]]) -> Callable[[float, np.ndarray, float], tuple[float, float]]:
     """Pure pursuit over the course's waypoints, then back to the start: (vx, wz) with wz ramped."""
     route = list(waypoints) + list(reversed(waypoints[:-1])) + [(0.0, 0.0)]
-    state = {"i": 0, "wz": 0.0}
+    state = {"i": 0, "wz": 0.0, "t": 0.0}
 
     def reference(t: float, pos: np.ndarray, yaw: float) -> tuple[float, float]:
         while state["i"] < len(route) - 1 and math.dist(pos[:2], route[state["i"]]) < 0.5:
@@ -125,7 +125,9 @@ def _course_pursuit(waypoints: list[tuple[float, float]]) -> Callable[[float, np
         err = math.atan2(gy - pos[1], gx - pos[0]) - yaw
         err = math.atan2(math.sin(err), math.cos(err))
         wz = float(np.clip(1.5 * err, -0.5, 0.5))
-        state["wz"] += float(np.clip(wz - state["wz"], -0.02, 0.02))  # <= 1 rad/s^2 at 50 Hz
+        step = 1.0 * max(0.0, t - state["t"])  # <= 1 rad/s^2 of sim time (a repeated tick adds nothing)
+        state["wz"] += float(np.clip(wz - state["wz"], -step, step))
+        state["t"] = max(state["t"], t)
         return (VX if abs(err) < 1.0 else 0.1), state["wz"]
 
     return reference
