@@ -108,7 +108,8 @@ class PatchSchedule:
             assert self.start is not None and self.end is not None
             if tick < self.end:
                 if (self.early.enabled and tick - self.start >= self.early.min_ticks
-                        and bool(np.all(self.sets.rows(e) <= self.early.level * self.sets.eta))):
+                        and bool(np.all(self.sets.rows(e) <= self.early.level * self.sets.eta))
+                        and self.sets.guard_ok(e)):
                     self.active = False
                     return ScheduleStep(MODE_STUDENT, False, R_EARLY, region, None, None)
                 return ScheduleStep(MODE_TEACHER, False, R_WINDOW, region, self.start, self.end)

@@ -975,6 +975,9 @@ class PatchOutcome:
     elapsed_s: float                # all stages, solves and checks
 
 
+UNTIMED_LIMIT_S = 10.0   # solver time limit when wall-clock budgets are off (only a runaway solve hits it)
+
+
 def solve_patch(solver: "ReducedPatchLMI | PatchLMI", cfg: TeacherConfig, s: np.ndarray, e: np.ndarray,
                 e_star: np.ndarray, tau_rem: int, tick: int = 0, budget_s: float | None = None) -> PatchOutcome:
     """Solve in stages and check each gain at ``A(s)``; stop at the first certified one.
@@ -988,6 +991,7 @@ def solve_patch(solver: "ReducedPatchLMI | PatchLMI", cfg: TeacherConfig, s: np.
     t0 = time.perf_counter()
     model, sets = cfg.teacher_model(), cfg.teacher_sets()
     budget = cfg.solver.time_limit_s if budget_s is None else budget_s
+    timed = cfg.solver.wall_clock_budgets
     if isinstance(solver, ReducedPatchLMI):
         stages = [(thr, dec) for thr in cfg.solver.couple_cascade for dec in cfg.solver.decay_cascade]
     else:
@@ -1000,8 +1004,8 @@ def solve_patch(solver: "ReducedPatchLMI | PatchLMI", cfg: TeacherConfig, s: np.
     for i, (thr, dec) in enumerate(stages):
         if dec in exact_done or thr in no_room:
             continue
-        left = budget - (time.perf_counter() - t0)
-        if left <= 0.0 or (i > 0 and left < stage_cost):
+        left = budget - (time.perf_counter() - t0) if timed else UNTIMED_LIMIT_S
+        if timed and (left <= 0.0 or (i > 0 and left < stage_cost)):
             if last is not None and (best is not None or last.result.gain is not None):
                 break
             res = SolveResult("timeout", None, math.inf, 0.0, 0.0, detail="budget spent")

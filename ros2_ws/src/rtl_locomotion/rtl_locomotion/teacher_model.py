@@ -37,7 +37,7 @@ OMEGA = slice(I_WX, I_WZ + 1)
 CONFIG_DIR = Path(__file__).with_name("config")
 #: profile name -> file in the package's config directory
 PROFILES = {"default": "teacher.yaml", "teacher": "teacher.yaml", "paper": "teacher_paper.yaml",
-            "teacher_paper": "teacher_paper.yaml"}
+            "teacher_paper": "teacher_paper.yaml", "wild": "teacher_wild.yaml", "teacher_wild": "teacher_wild.yaml"}
 
 
 # --------------------------------------------------------------------------------------------
@@ -132,6 +132,13 @@ class TeacherSets:
     d: np.ndarray
     eta: float
     theta: float
+    G: np.ndarray = field(default_factory=lambda: np.zeros((0, STATE_DIM)))   # guard rows (r, 10)
+    g: np.ndarray = field(default_factory=lambda: np.zeros(0))                # guard bounds (r,)
+    A_d: np.ndarray | None = None    # bounds of A over the rows of D; d is the teacher's box inside it (None: d)
+
+    def guard_ok(self, e: np.ndarray) -> bool:
+        """No guard row exceeded (``|G e| <= g``); always true without guard rows."""
+        return not len(self.g) or bool(np.all(np.abs(self.G @ np.asarray(e, dtype=float)) <= self.g))
 
     def rows(self, e: np.ndarray) -> np.ndarray:
         """``|C e| / c`` per safety row (1 = the edge of S, eta = the edge of L)."""
@@ -141,7 +148,8 @@ class TeacherSets:
         return bool(np.all(self.rows(e) <= 1.0))
 
     def in_L(self, e: np.ndarray) -> bool:
-        return bool(np.all(self.rows(e) <= self.eta))
+        """Inside L: every safety row within eta of S and no guard row exceeded."""
+        return bool(np.all(self.rows(e) <= self.eta)) and self.guard_ok(e)
 
     def region(self, e: np.ndarray) -> str:
         """``"L"``, ``"S\\L"``, ``"outside_S"`` or ``"invalid"`` (non-finite or wrong shape)."""
@@ -149,7 +157,7 @@ class TeacherSets:
         if e.shape != (STATE_DIM,) or not np.all(np.isfinite(e)):
             return REGION_INVALID
         r = self.rows(e)
-        if np.all(r <= self.eta):
+        if np.all(r <= self.eta) and self.guard_ok(e):
             return REGION_L
         if np.all(r <= 1.0):
             return REGION_MARGIN
@@ -178,7 +186,8 @@ class TeacherSets:
 
     def in_A(self, a: np.ndarray) -> bool:
         a = np.asarray(a, dtype=float)
-        return a.shape == (ACTION_DIM,) and bool(np.all(np.isfinite(a))) and bool(np.all(np.abs(self.D @ a) <= self.d))
+        bound = self.d if self.A_d is None else self.A_d
+        return a.shape == (ACTION_DIM,) and bool(np.all(np.isfinite(a))) and bool(np.all(np.abs(self.D @ a) <= bound))
 
     def action_limits(self) -> np.ndarray:
         """Elementwise bound implied by ``A`` for each action component (inf where unconstrained)."""
@@ -190,7 +199,7 @@ class TeacherSets:
         return lim
 
     def clip_action(self, a: np.ndarray) -> np.ndarray:
-        """Project ``a`` into ``A`` (elementwise clip for box rows, else a uniform scaling toward 0)."""
+        """Project ``a`` into the teacher's box ``d`` (inside A; elementwise clip for box rows, else a uniform scaling toward 0)."""
         a = np.asarray(a, dtype=float)
         lim = self.action_limits()
         out = np.clip(a, -lim, lim)
@@ -278,8 +287,20 @@ class SetsConfig:
     d: list[float] = spec([10.0, 10.0, 10.0, 20.0, 20.0, 20.0], gt=0.0, le=1e4,
                           doc="A = {-d <= D a <= d} (q): m/s^2 for a_v, rad/s^2 for a_w")
     eta: float = spec(0.7, gt=0.0, lt=1.0, doc="L = {-eta c <= C e <= eta c}")
+    guard_C: list[list[float]] = spec([], ge=-1e3, le=1e3,
+                                      doc="guard rows over e (r x 10): a patch also starts when |G e| > g "
+                                          "(early warning, e.g. angular rates); not part of S or the certificate")
+    guard_c: list[float] = spec([], gt=0.0, le=1e3, doc="guard bounds g (r), units of each row")
+    teacher_d: list[float] = spec([], gt=0.0, le=1e4,
+                                  doc="the teacher's own action box over the rows of D (LMI 3, its clipping), "
+                                      "inside A: gentler gains than A allows; empty = d")
 
     def validate(self) -> None:
+        if self.teacher_d and (len(self.teacher_d) != len(self.d)
+                               or any(t > a for t, a in zip(self.teacher_d, self.d))):
+            raise ValueError("teacher_d must have one bound per row of D, each at most the matching d")
+        if any(len(r) != STATE_DIM for r in self.guard_C) or len(self.guard_c) != len(self.guard_C):
+            raise ValueError(f"guard_C must be rows of {STATE_DIM} numbers with one bound each in guard_c")
         if not self.C or any(len(r) != STATE_DIM for r in self.C):
             raise ValueError(f"C must be a non-empty list of rows of {STATE_DIM} numbers")
         if len(self.c) != len(self.C):
@@ -347,6 +368,8 @@ class SolverConfig:
                                       doc="then ask LMI 5 for decay alpha * this (firmer gains; still satisfies the "
                                           "profile's LMI 5) when Definition 2 fails at the profile's alpha")
     iterative_refinement: bool = spec(False, doc="Clarabel's iterative refinement (slower; the check decides anyway)")
+    wall_clock_budgets: bool = spec(True, doc="false: ignore every time limit and budget, so a run depends only "
+                                              "on its inputs (the fast loop, equivalence tests); never on a robot")
 
     def validate(self) -> None:
         if not self.couple_cascade:
@@ -416,8 +439,11 @@ class TeacherConfig:
     def teacher_sets(self) -> TeacherSets:
         s = self.sets
         return TeacherSets(C=np.array(s.C, dtype=float), c=np.array(s.c, dtype=float),
-                           D=np.array(s.D, dtype=float), d=np.array(s.d, dtype=float),
-                           eta=float(s.eta), theta=float(self.patch.theta))
+                           D=np.array(s.D, dtype=float), d=np.array(s.teacher_d or s.d, dtype=float),
+                           A_d=np.array(s.d, dtype=float),
+                           eta=float(s.eta), theta=float(self.patch.theta),
+                           G=np.array(s.guard_C, dtype=float).reshape(-1, STATE_DIM),
+                           g=np.array(s.guard_c, dtype=float).reshape(-1))
 
     def tau_min(self) -> float:
         """Theorem 2's horizon at the configured epsilon."""

@@ -1,0 +1,327 @@
+"""The whole graph in one process, without ROS: the fast loop for training and evaluation.
+
+The same core objects the nodes wrap, wired in the order the lockstep ROS graph runs them, so the
+two cannot drift apart (``tests/bringup/test_fast_loop_equivalence.py`` checks it):
+
+per physics step: motor torques and integration (``Simulator.step``); the IMU sample when due
+(``imu_hz``) -> ``StateEstimator.predict``. Per control tick ``k`` (time ``t``):
+
+1. joint states + foot contacts -> ``StateEstimator.correct`` -> estimate ``s(k)``; the tracking
+   error ``e(k) = s(k) - s_d`` with the reference of the previous tick (as the sensing node has it);
+2. on a camera tick, the depth cloud -> ``CloudProcessor`` (world frame) -> ``Navigator.add_cloud``;
+3. every ``1 / replan_hz`` s the navigator re-plans from the estimated pose -> reference (vx, wz);
+4. the HA-Teacher (``Teacher.step``) and the student (observation ``[d_wp, psi_wp, e]``) propose;
+   the ``Coordinator`` decides; the student learns from the transition it records;
+5. the ``LegController`` turns the applied action into joint targets -> ``Simulator.submit_command``.
+
+Privileged ground truth is read only for the episode's metrics (fall, collision, energy) and, when
+``state_source = ground_truth`` (tests), as the state.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable, Protocol
+
+import numpy as np
+
+from rtl_common.tracking import desired_state, tracking_error
+from rtl_locomotion.coordinator import Coordinator, Decision, load_coordinator_config
+from rtl_locomotion.leg_controller import LegController
+from rtl_locomotion.locomotion_config import load_locomotion_config
+from rtl_locomotion.state import RobotState
+from rtl_locomotion.student.normalization import build_observation, wrap_angle
+from rtl_locomotion.student.reward import motor_power_samples
+from rtl_locomotion.teacher import Teacher
+from rtl_locomotion.teacher_model import load_teacher_config
+from rtl_navigation.nav_config import load_navigation_config
+from rtl_navigation.navigator import Navigator
+from rtl_sensing.cloud import CloudProcessor, load_cloud_config
+from rtl_sensing.estimator import StateEstimator, load_estimator_config
+from rtl_sim_bridge.go2_model import JOINT_NAMES
+from rtl_sim_bridge.sim_config import load_sim_config
+from rtl_sim_bridge.simulator import Simulator
+from rtl_sim_bridge.world import load_world_config
+
+STATE_SOURCES = ("estimator", "ground_truth")
+
+
+class Student(Protocol):
+    """What the loop asks of a student (the learning agent, a scripted one, or none)."""
+
+    def act(self, tick: int, t: float, obs: np.ndarray) -> np.ndarray | None:
+        """The proposed action (6,) for this tick, or None when it sends nothing."""
+
+
+@dataclass
+class LoopOptions:
+    """How one fast loop is wired. Defaults = the default launch profile's graph."""
+
+    world: str = "wild"
+    seed: int = 0
+    state_source: str = "estimator"     # estimator | ground_truth (privileged; tests)
+    navigation: bool = True             # plan on the camera cloud; False: constant (vx_ref, wz_ref)
+    vx_ref: float = 0.4                 # m/s, the reference without navigation (and before the first plan)
+    wz_ref: float = 0.0                 # rad/s
+    teacher: bool = True                # False: no teacher and no coordinator (the student acts alone)
+    teacher_profile: str | None = None  # teacher YAML profile name or path (None: default)
+    teacher_overrides: dict | None = None
+    worker_mode: str = "inline"         # the teacher's solve-ahead worker; inline is deterministic
+    coordinator_config: str | None = None
+    max_time_s: float = 120.0           # episode time limit, sim s
+    stop_when_done: bool = True
+    sim_overrides: dict | None = None
+
+
+@dataclass
+class TickRecord:
+    """What happened at one control tick."""
+
+    tick: int
+    t: float
+    s: np.ndarray
+    e: np.ndarray
+    obs: np.ndarray
+    applied: np.ndarray
+    source: str                 # student | teacher | standstill | model (no student and no teacher)
+    reason: str
+    certified: bool
+    vx_ref: float
+    wz_ref: float
+    power_w: float              # mean motor power over the tick's physics steps
+    decision: Decision | None = None
+
+
+@dataclass
+class EpisodeResult:
+    """One episode's outcome (Table I columns) and its per-tick record."""
+
+    seed: int
+    fell: bool = False
+    fall_time: float | None = None
+    collided: bool = False
+    collisions: list[str] = field(default_factory=list)
+    waypoints_reached: int = 0
+    waypoints_total: int = 0
+    done: bool = False
+    sim_time: float = 0.0
+    wall_time: float = 0.0
+    energy_j: float = 0.0
+    teacher_ticks: int = 0
+    ticks: int = 0
+    patches: int = 0
+    certified_ticks: int = 0
+    stop_reason: str = ""
+    records: list[TickRecord] = field(default_factory=list)
+
+    @property
+    def success(self) -> bool:
+        return self.done and not self.fell
+
+    @property
+    def travel_time(self) -> float:
+        return self.sim_time
+
+    @property
+    def avg_power_w(self) -> float:
+        return self.energy_j / self.sim_time if self.sim_time > 0 else 0.0
+
+    @property
+    def teacher_share(self) -> float:
+        return self.teacher_ticks / self.ticks if self.ticks else 0.0
+
+    def summary(self) -> dict[str, Any]:
+        return {"seed": self.seed, "success": self.success, "fell": self.fell, "collision": self.collided,
+                "waypoints": f"{self.waypoints_reached}/{self.waypoints_total}",
+                "travel_time_s": round(self.sim_time, 2), "avg_power_w": round(self.avg_power_w, 1),
+                "energy_j": round(self.energy_j, 1), "teacher_share": round(self.teacher_share, 3),
+                "patches": self.patches, "stop": self.stop_reason}
+
+
+class FastLoop:
+    """Simulator, estimator, navigator, leg controller, teacher, coordinator and a student in one process."""
+
+    def __init__(self, opts: LoopOptions | None = None, student: Student | None = None) -> None:
+        self.opts = opts or LoopOptions()
+        if self.opts.state_source not in STATE_SOURCES:
+            raise ValueError(f"state_source must be one of {STATE_SOURCES} (got {self.opts.state_source!r})")
+        o = self.opts
+        overrides = {"world": o.world, "seed": o.seed, "camera_enabled": o.navigation, **(o.sim_overrides or {})}
+        self.sim = Simulator(load_sim_config(overrides=overrides))
+        self.loc_cfg = load_locomotion_config()
+        self.ctrl = LegController(self.loc_cfg, self.sim.robot_cfg)
+        self.estimator = StateEstimator(load_estimator_config(), robot=self.sim.robot_cfg)
+        self.cloud = CloudProcessor(load_cloud_config())
+        self.nav_cfg = load_navigation_config()
+        self.nav_cfg.waypoints.waypoints = [list(w) for w in load_world_config(o.world).waypoints]
+        self.teacher: Teacher | None = None
+        self.coordinator: Coordinator | None = None
+        if o.teacher:
+            t_over = dict(o.teacher_overrides or {})
+            t_over.setdefault("worker", {})["mode"] = o.worker_mode
+            if o.worker_mode == "inline":   # reproducible: no decision depends on the wall clock
+                t_over.setdefault("solver", {})["wall_clock_budgets"] = False
+            tcfg = load_teacher_config(o.teacher_profile, overrides=t_over)
+            self.teacher = Teacher(tcfg)
+            self.coordinator = Coordinator(load_coordinator_config(o.coordinator_config), tcfg)
+        self.student = student
+        self.on_transition: Callable[[TickRecord, TickRecord, dict[str, Any]], None] | None = None
+        self.reset()
+
+    # -- episode ---------------------------------------------------------------------------
+    def reset(self, seed: int | None = None) -> None:
+        """Back to the start (a new world with a new ``seed``); all components restart."""
+        self.sim.reset(seed)
+        self.ctrl.reset()
+        gt = self.sim.ground_truth()
+        self.estimator.reset(position=gt.pos[:2], stamp=None)
+        self.navigator = Navigator(self.nav_cfg)
+        if self.teacher is not None:
+            self.teacher.schedule.reset()
+            self.teacher._patch = None  # noqa: SLF001 - a fresh episode starts without a patch
+        if self.coordinator is not None:
+            self.coordinator.reset()
+        self.tick = 0
+        self._ref = (self.opts.vx_ref, self.opts.wz_ref)
+        self._e_ref = self._ref              # the reference the sensing node has when it computes e
+        self._last_plan = -math.inf
+        self._goal: tuple[float, float] | None = None
+        self._nav_done = False
+        self._rates = self.sim.cfg.rates
+        self._n_imu = max(1, int(round(1.0 / (self._rates.imu_hz * self.sim.dt))))
+        self._camera_every = (max(1, int(round(1.0 / (self.sim.cfg.camera.rate_hz * self.sim.dt))))
+                              if self.opts.navigation else 0)
+        self._imu_due = 0
+
+    def close(self) -> None:
+        if self.teacher is not None:
+            self.teacher.close()
+
+    # -- one tick --------------------------------------------------------------------------
+    def _state(self) -> RobotState:
+        if self.opts.state_source == "ground_truth":
+            return RobotState.from_ground_truth(self.sim.ground_truth())
+        est = self.estimator.estimate()
+        from rtl_locomotion.state import quat_to_rpy
+
+        return RobotState(stamp=self.sim.time, position=np.asarray(est.position, float).copy(),
+                          height=float(est.position[2]), quat_wxyz=np.asarray(est.quat_wxyz, float).copy(),
+                          rpy=quat_to_rpy(est.quat_wxyz), v_world=np.asarray(est.v_world, float).copy(),
+                          w_body=np.asarray(est.w_body, float).copy())
+
+    def _navigate(self, t: float, state: RobotState) -> None:
+        if not self.opts.navigation:
+            return
+        if self.sim.physics_steps % self._camera_every == 0:
+            est = self.estimator.estimate()
+            res = self.cloud.process(self.sim.camera_points(), t, est.stamp, est.position, est.quat_wxyz)
+            if res.ok:
+                self.navigator.add_cloud(res.points, t, t)
+        period = 1.0 / self.nav_cfg.planner.replan_hz
+        if t < self._last_plan + period - 1e-6:
+            return
+        self._last_plan = t
+        step = self.navigator.step(t, (float(state.position[0]), float(state.position[1]), state.yaw))
+        self._ref = (float(step.plan.vx), float(step.plan.wz))
+        prog = step.progress
+        self._goal = None if prog.goal is None else (float(prog.goal[0]), float(prog.goal[1]))
+        self._nav_done = bool(prog.done)
+        self.progress = prog
+
+    def observation(self, state: RobotState, e: np.ndarray) -> np.ndarray:
+        """``[d_wp, psi_wp, e]`` from the estimated pose and the current waypoint."""
+        if self._goal is None:
+            return build_observation(0.0, 0.0, e)
+        dx = self._goal[0] - float(state.position[0])
+        dy = self._goal[1] - float(state.position[1])
+        return build_observation(math.hypot(dx, dy), float(wrap_angle(math.atan2(dy, dx) - state.yaw)), e)
+
+    def step(self) -> TickRecord:
+        """One control tick (sense, plan, decide, act) and the physics steps up to the next one."""
+        sim, k = self.sim, self.tick
+        t = sim.time
+        q, dq, _ = sim.joint_state()
+        contacts, _ = sim.foot_contacts()
+        if self.opts.state_source == "estimator":
+            self.estimator.correct(t, q, dq, contacts)
+        state = self._state()
+        s = state.s
+        e = tracking_error(s, desired_state(self._e_ref[0], self._e_ref[1], self.loc_cfg.desired.height))
+        self._navigate(t, state)
+        vx, wz = self._ref
+        obs = self.observation(state, e)
+        proposal = self.student.act(k, t, obs) if self.student is not None else None
+        decision = None
+        if self.teacher is not None and self.coordinator is not None:
+            t_act = self.teacher.step(e, s, k)
+            decision = self.coordinator.step(k, t, e, s, proposal, None, t_act)
+            action: np.ndarray | None = decision.applied
+            source, reason, certified = decision.source, decision.reason, decision.certified
+        else:
+            action = proposal
+            source, reason, certified = ("student", "no_teacher", False) if proposal is not None else \
+                ("model", "no_action", False)
+        targets, _diag = self.ctrl.step(t, state, q, dq, contacts, action, vx, wz)
+        sim.submit_command(list(JOINT_NAMES), targets.q, targets.dq, targets.kp, targets.kd, targets.tau_ff)
+        power = self._advance()
+        self._e_ref = self._ref
+        self.tick += 1
+        return TickRecord(tick=k, t=t, s=s, e=e, obs=obs, applied=np.asarray(_diag["a_desired"], float).copy(),
+                          source=source, reason=reason, certified=certified, vx_ref=vx, wz_ref=wz, power_w=power,
+                          decision=decision)
+
+    def _advance(self) -> float:
+        """Physics up to the next control tick, feeding the IMU; the mean motor power (W)."""
+        sim = self.sim
+        p = 0.0
+        n = sim.steps_per_tick
+        for _ in range(n):
+            sim.step(1)
+            if self.opts.state_source == "estimator" and sim.physics_steps % self._n_imu == 0:
+                imu = sim.imu()
+                self.estimator.predict(imu.stamp, imu.quat_wxyz, imu.gyro, imu.acc)
+            _, qd, tau = sim.joint_state()
+            p += float(motor_power_samples(tau, qd))
+        return p / n
+
+    # -- a whole episode -------------------------------------------------------------------
+    def run_episode(self, seed: int | None = None, max_time_s: float | None = None, keep_records: bool = True,
+                    on_tick: Callable[[TickRecord], None] | None = None) -> EpisodeResult:
+        """Reset (to ``seed``) and run until the course is done, a fall, or the time limit."""
+        if seed is not None:
+            self.reset(seed)
+        res = EpisodeResult(seed=self.sim.seed, waypoints_total=len(self.nav_cfg.waypoints.waypoints))
+        limit = self.opts.max_time_s if max_time_s is None else max_time_s
+        w0 = time.perf_counter()
+        hits: set[str] = set()
+        while True:
+            if self.sim.fallen():
+                res.fell, res.fall_time, res.stop_reason = True, self.sim.time, "fall"
+                break
+            if self.opts.navigation and self.opts.stop_when_done and self._nav_done:
+                res.done, res.stop_reason = True, "done"
+                break
+            if self.sim.time >= limit - 1e-9:
+                res.stop_reason = "time_limit"
+                break
+            rec = self.step()
+            hits.update(self.sim.body_collisions())
+            res.ticks += 1
+            res.energy_j += rec.power_w * self.sim.steps_per_tick * self.sim.dt
+            if rec.source in ("teacher", "standstill"):
+                res.teacher_ticks += 1
+                res.certified_ticks += int(rec.certified)
+            if rec.decision is not None and rec.decision.new_patch:
+                res.patches += 1
+            if keep_records:
+                res.records.append(rec)
+            if on_tick is not None:
+                on_tick(rec)
+        res.sim_time = self.sim.time
+        res.wall_time = time.perf_counter() - w0
+        res.collisions = sorted(hits)
+        res.collided = bool(hits)
+        prog = getattr(self, "progress", None)
+        res.waypoints_reached = int(prog.reached) if prog is not None else 0
+        return res

@@ -1,0 +1,82 @@
+# HA-Teacher, our default profile (docs/teacher.md explains every choice and shows the measurements).
+# Load with rtl_locomotion.teacher_model.load_teacher_config("default"); coverage: `rtl teacher coverage`.
+#
+# Why these numbers (paper Theorems 1-2; the coverage sweep decides, tau is the price):
+#  * chi / theta: the patch centre e* = chi e(k) takes the state closer to its goal, so e^ = (1-chi) e
+#    is small and fits the patch; theta is as large as Theorem 1 allows (theta + chi eta < 1, 0.005 spare).
+#    Definition 2 (stay in S, end in L) is then checked directly for each patch, not inferred from
+#    the patch box (theta + chi > 1 here, so the patch box alone does not keep e inside S).
+#  * alpha: the slowest decay that certifies the band; smaller alpha shortens Theorem 2's tau_min.
+#  * gamma: the value that makes LMI 5 least demanding for this alpha and kappa.
+#  * kappa: the paper's mismatch bound, kept.
+#  * model.discretization zoh: the exact sampled model of h (and of the attitude): an acceleration
+#    held over the step also moves h by T^2/2 a_z. The paper's Euler model ignores it.
+# Measured (`rtl teacher coverage`: 24x24 grid over S, 320 states of S \ L; x4 random attitudes): certified
+# (robust level) 100 % at zero attitude and 100 % over random roll/pitch/yaw in +-0.2 rad (98.1 % at
+# +-0.25 rad); tau_min = 42.45 -> tau = 43 ticks (0.86 s). The paper profile: 0 % and 0 %.
+profile: wild
+model:
+  period: 0.02              # T, s: the control period (50 Hz)
+  rotate: true              # A uses R(roll, pitch, yaw) of s(k)
+  discretization: zoh       # euler: the paper's B; zoh: + T^2/2 on h and rpy
+sets:
+  C:                        # safety rows over e = [h, roll, pitch, yaw, vx, vy, vz, wx, wy, wz]
+    - [1, 0, 0, 0, 0, 0, 0, 0, 0, 0]      # |e_h|  <= 0.15 m
+    - [0, 0, 0, 0, 1, 0, 0, 0, 0, 0]      # |e_vx| <= 0.4 m/s
+    - [0, 1, 0, 0, 0, 0, 0, 0, 0, 0]      # |roll| <= 0.3 rad
+    - [0, 0, 1, 0, 0, 0, 0, 0, 0, 0]      # |pitch| <= 0.3 rad
+  c: [0.15, 0.4, 0.3, 0.3]
+  guard_C:                  # early warning: a patch also starts when an angular rate exceeds its bound
+    - [0, 0, 0, 0, 0, 0, 0, 1, 0, 0]      # |wx| > 1.0 rad/s
+    - [0, 0, 0, 0, 0, 0, 0, 0, 1, 0]      # |wy| > 1.0 rad/s
+  guard_c: [1.0, 1.0]
+  teacher_d: [10, 10, 10, 10, 10, 10]   # the teacher's gains stay within half of A's angular bound
+  D:                        # action rows over a = [a_v (m/s^2), a_w (rad/s^2)]
+    - [1, 0, 0, 0, 0, 0]
+    - [0, 1, 0, 0, 0, 0]
+    - [0, 0, 1, 0, 0, 0]
+    - [0, 0, 0, 1, 0, 0]
+    - [0, 0, 0, 0, 1, 0]
+    - [0, 0, 0, 0, 0, 1]
+  d: [10, 10, 10, 20, 20, 20]
+  eta: 0.7                  # L = {|C e| <= eta c}
+patch:
+  chi: 0.65
+  theta: 0.54               # < 1 - chi eta = 0.545
+  alpha: 0.92
+  kappa: 0.01
+  gamma: 0.1164             # argmax of (alpha - (1 + 1/gamma) kappa) / (1 + gamma)
+  tau: 43                   # >= tau_min = 42.45 (Theorem 2 at epsilon 0.7324)
+  epsilon: 0.7324           # the epsilon that minimises tau_min
+  centre: rest              # e* = chi e(k) with vz and angular rates 0: a rest point of A (see docs)
+lmi:
+  containment: schur        # LMI 4 as [[1, e^'], [e^, Q]] >= 0 (exact); 'paper': Q - n diag^2(e^) > 0
+  certify: robust           # certified = five LMIs at A(s(k)) + Definition 2 for every mismatch allowed
+  mismatch: actuated        # ... by Assumption 1 with kappa, the mismatch being an acceleration error (range of B)
+  definition2_rows: false
+  margin: 1.0e-6
+  containment_margin: 1.0e-3
+  regularization: 1.0e-3
+  state_scale: [0.15, 0.35, 0.35, 0.35, 0.4, 0.4, 0.4, 1.0, 1.0, 1.0]
+  check_tolerance: 1.0e-12
+solver:
+  max_iter: 60
+  tol_gap: 1.0e-6
+  tol_feas: 1.0e-7
+  time_limit_s: 0.1         # background solves
+  trigger_budget_s: 0.008   # the solve at the trigger tick itself (age 0) must finish within this
+  couple_cascade: [0.2, 0.0]   # restricted fast stage first (channels < 0.2 decoupled), exact if needed
+  decay_cascade: [1.0, 0.6, 0.35]  # then firmer gains (alpha x this) if Definition 2 fails
+  iterative_refinement: false
+worker:
+  mode: thread              # thread | process | inline | off
+  predict: true
+early_handback:
+  enabled: false            # event-triggered early hand-back (documented option, off)
+  min_ticks: 5
+  level: 0.8
+standstill:
+  kp_h: 50.0
+  kd_v: 5.0
+  kp_rp: 50.0
+  kd_w: 10.0

@@ -1,0 +1,66 @@
+"""The one-process fast loop: wiring, determinism, the teacher replacing bad students, guard rows."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from rtl_bringup.fast_loop import FastLoop, LoopOptions
+from rtl_locomotion.scripted_student import ScriptedStudent
+from rtl_locomotion.teacher_model import load_teacher_config
+
+
+class Scripted:
+    def __init__(self, kind: str, seed: int = 1) -> None:
+        self.script = ScriptedStudent(kind, seed=seed)
+
+    def act(self, tick: int, t: float, obs: np.ndarray) -> np.ndarray | None:
+        return self.script.action(t)
+
+
+def _run(kind: str | None, seconds: float, **opts) -> tuple[FastLoop, object]:
+    loop = FastLoop(LoopOptions(world="flat", navigation=False, **opts), Scripted(kind) if kind else None)
+    try:
+        return loop, loop.run_episode(max_time_s=seconds)
+    finally:
+        loop.close()
+
+
+def test_bad_option_is_rejected() -> None:
+    with pytest.raises(ValueError, match="state_source"):
+        FastLoop(LoopOptions(state_source="oracle"))
+
+
+def test_teacher_alone_walks_and_the_same_seed_repeats() -> None:
+    _, a = _run(None, 3.0)
+    _, b = _run(None, 3.0)
+    assert not a.fell and a.ticks == 150
+    assert a.teacher_share == 1.0                      # no student: every tick is the teacher's
+    assert {r.reason for r in a.records} - {"student_missing", "teacher_window", "trigger_margin_no_prev",
+                                            "handback+student_missing", "repatch"} == set()
+    np.testing.assert_array_equal(np.array([r.applied for r in a.records]), np.array([r.applied for r in b.records]))
+    assert a.energy_j > 0 and 100 < a.avg_power_w < 2000
+
+
+@pytest.mark.parametrize("kind,reason", [("nan", "student_nonfinite"), ("outside", "student_outside_A")])
+def test_bad_student_actions_never_reach_the_robot(kind: str, reason: str) -> None:
+    _, res = _run(kind, 1.0)
+    applied = np.array([r.applied for r in res.records])
+    assert np.all(np.isfinite(applied)) and np.all(np.abs(applied[:, :3]) <= 10.0 + 1e-9)
+    assert sum(r.reason == reason for r in res.records) > 0
+    assert all(r.source != "student" for r in res.records)
+
+
+def test_without_teacher_the_student_acts_alone() -> None:
+    _, res = _run("zero", 0.5, teacher=False)
+    assert all(r.source == "student" for r in res.records)
+    assert np.allclose(np.array([r.applied for r in res.records]), 0.0)
+
+
+def test_guard_rows_trigger_a_patch_but_are_not_safety_rows() -> None:
+    sets = load_teacher_config("wild").teacher_sets()
+    e = np.zeros(10)
+    assert sets.region(e) == "L"
+    e[7] = 1.2 * sets.g[0]                               # wx beyond its guard, every safety row at 0
+    assert sets.region(e) == "S\\L" and sets.in_S(e) and not sets.in_L(e)
+    assert sets.in_A(np.array([0, 0, 0, 19.0, 0, 0]))    # A is the paper's; the teacher's own box is smaller
+    assert np.all(np.abs(sets.clip_action(np.full(6, 50.0))) <= sets.d)
