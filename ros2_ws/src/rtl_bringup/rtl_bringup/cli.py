@@ -7,6 +7,8 @@
     rtl node list                                    list nodes (like ros2 node)
     rtl bag info|play BAG ...                        inspect and replay MCAP bags (like ros2 bag)
     rtl teacher coverage [PROFILE ...]               certified fraction of S \\ L per teacher profile
+    rtl train [--world W] [--episodes N] [--from CKPT] [--out CKPT] [--eval]
+                                                    train / evaluate the HP-Student in the fast loop
 
 `rtl COMMAND -h` shows a command's options.
 """
@@ -19,7 +21,8 @@ def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     commands = {"demo": "rtl_bringup.demo", "launch": "rtl_bringup.launcher",
                 "topic": "rtl_bringup.introspect:topic_main", "node": "rtl_bringup.introspect:node_main",
-                "bag": "rtl_bringup.introspect:bag_main", "teacher": "rtl_bringup.cli:teacher_main"}
+                "bag": "rtl_bringup.introspect:bag_main", "teacher": "rtl_bringup.cli:teacher_main",
+                "train": "rtl_bringup.runtime_learning"}
     if not argv or argv[0] in ("-h", "--help"):
         print(__doc__)
         return 0 if argv else 2

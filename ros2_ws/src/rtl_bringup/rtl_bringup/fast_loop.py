@@ -287,8 +287,12 @@ class FastLoop:
 
     # -- a whole episode -------------------------------------------------------------------
     def run_episode(self, seed: int | None = None, max_time_s: float | None = None, keep_records: bool = True,
-                    on_tick: Callable[[TickRecord], None] | None = None) -> EpisodeResult:
-        """Reset (to ``seed``) and run until the course is done, a fall, or the time limit."""
+                    on_tick: Callable[[TickRecord, dict[str, Any]], None] | None = None) -> EpisodeResult:
+        """Reset (to ``seed``) and run until the course is done, a fall, or the time limit.
+
+        ``on_tick(record, info)`` follows every tick; ``info``: ``collision`` (this tick), ``reached``
+        (waypoints so far), ``goal`` (course done), ``fell`` (the robot is down after this tick),
+        ``last`` (the episode ends here) and ``goal_xy`` (the current waypoint, or None)."""
         if seed is not None:
             self.reset(seed)
         res = EpisodeResult(seed=self.sim.seed, waypoints_total=len(self.nav_cfg.waypoints.waypoints))
@@ -306,7 +310,8 @@ class FastLoop:
                 res.stop_reason = "time_limit"
                 break
             rec = self.step()
-            hits.update(self.sim.body_collisions())
+            now_hits = self.sim.body_collisions()
+            hits.update(now_hits)
             res.ticks += 1
             res.energy_j += rec.power_w * self.sim.steps_per_tick * self.sim.dt
             if rec.source in ("teacher", "standstill"):
@@ -317,7 +322,12 @@ class FastLoop:
             if keep_records:
                 res.records.append(rec)
             if on_tick is not None:
-                on_tick(rec)
+                fell = self.sim.fallen()
+                goal = bool(self.opts.navigation and self._nav_done)
+                last = fell or (goal and self.opts.stop_when_done) or self.sim.time >= limit - 1e-9
+                prog = getattr(self, "progress", None)
+                on_tick(rec, {"collision": bool(now_hits), "reached": int(prog.reached) if prog is not None else 0,
+                              "goal": goal, "fell": fell, "last": last, "goal_xy": self._goal})
         res.sim_time = self.sim.time
         res.wall_time = time.perf_counter() - w0
         res.collisions = sorted(hits)

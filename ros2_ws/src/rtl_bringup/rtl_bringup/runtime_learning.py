@@ -1,0 +1,257 @@
+"""Runtime learning in the fast loop: the HP-Student acts, the HA-Teacher guards, both teach the student.
+
+:class:`LearningStudent` is the student of :class:`rtl_bringup.fast_loop.FastLoop`: it acts with the
+acting copy of its actor (``a = scale * u``, exploration on while learning), turns every tick into a
+transition ``(o, u, r, o', done, source)`` — the applied action in unit space, so the teacher's ticks go
+in as the paper's eq. 21 — with the REFERENCE §4 reward, and learns at ``update_ratio`` updates per
+tick (inline: deterministic for a seed).
+
+Training has two stages (``rtl train``):
+
+1. **Physics prior** (``prior_samples`` > 0): the actor is first fitted, by regression, to the model
+   acceleration of REFERENCE §5 on tracking errors drawn over S (no simulation; seconds). The student
+   starts from the physics model instead of from zero, as the paper's student starts from a
+   source-domain policy.
+2. **Runtime learning**: episodes on a world (``--world flat`` for source-domain pretraining, the wild
+   course for runtime learning), teacher on, with a progress bar and a checkpoint after every episode.
+"""
+from __future__ import annotations
+
+import math
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from rtl_bringup.fast_loop import EpisodeResult, FastLoop, LoopOptions, TickRecord
+from rtl_common.config import to_dict
+from rtl_locomotion.locomotion_config import load_locomotion_config
+from rtl_locomotion.model_accel import model_accel
+from rtl_locomotion.student.agent import Agent
+from rtl_locomotion.student.checkpoint import load_checkpoint, save_checkpoint
+from rtl_locomotion.student.config import StudentConfig, load_student_config
+from rtl_locomotion.student.learner import BackgroundLearner
+from rtl_locomotion.student.normalization import E_SLICE, I_D_WP, Normalization
+from rtl_locomotion.student.replay_buffer import SOURCE_STUDENT, SOURCE_TEACHER, ReplayBuffer
+from rtl_locomotion.student.reward import Reward, RewardInputs
+
+DEFAULT_CHECKPOINT = Path(__file__).resolve().parent / "models" / "student.pt"
+
+
+class LearningStudent:
+    """The HP-Student inside the fast loop (see the module docstring)."""
+
+    def __init__(self, cfg: StudentConfig | None = None, learn: bool = True, explore: bool | None = None) -> None:
+        self.cfg = cfg or load_student_config(overrides={"learner": {"mode": "inline"}})
+        torch.set_num_threads(int(self.cfg.agent.torch_threads))
+        self.norm = Normalization.from_config(self.cfg)
+        self.agent = Agent(self.cfg.agent)
+        self.buffer = ReplayBuffer(self.cfg.buffer.capacity)
+        self.learner = BackgroundLearner(self.agent, self.buffer, self.cfg.learner)
+        self.reward = Reward(self.cfg.reward)
+        self.learn = learn
+        self.explore = learn if explore is None else explore
+        self.env_steps = 0
+        self.episode_return = 0.0
+        self.term_sums: dict[str, float] = {}
+        self._prev: tuple[TickRecord, dict[str, Any]] | None = None
+        self._last_u: np.ndarray | None = None
+        self._d_prev: float | None = None
+
+    # -- acting ----------------------------------------------------------------------------
+    def act(self, tick: int, t: float, obs: np.ndarray) -> np.ndarray:
+        u = self.learner.act(self.norm.obs.normalize(obs), explore=self.explore)
+        self._last_u = np.asarray(u, dtype=float)
+        return self.norm.action.to_physical(self._last_u)
+
+    # -- learning --------------------------------------------------------------------------
+    def begin_episode(self) -> None:
+        self._prev = None
+        self.episode_return = 0.0
+        self.term_sums = {}
+
+    def on_tick(self, rec: TickRecord, info: dict[str, Any]) -> None:
+        """Close the transition that started at the previous tick, then remember this one."""
+        if self._prev is not None:
+            prev, prev_info = self._prev
+            self._close(prev, prev_info, rec.obs, rec.e, reached=info["reached"] > prev_info["reached"], done=False)
+        self._prev = (rec, info)
+        if info["last"]:
+            # the episode ends after this tick: a terminal transition only when the robot fell or finished
+            if info["fell"] or info["goal"]:
+                self._close(rec, info, rec.obs, rec.e, reached=bool(info["goal"]), done=True)
+            self._prev = None
+
+    def _close(self, rec: TickRecord, info: dict[str, Any], obs_next: np.ndarray, e_next: np.ndarray,
+               reached: bool, done: bool) -> None:
+        d_prev = float(rec.obs[I_D_WP])
+        d = float(obs_next[I_D_WP])
+        r, terms = self.reward(RewardInputs(
+            e=rec.e, e_next=e_next, d_prev=d_prev, d=d_prev if reached else d, waypoint_reached=reached,
+            goal_reached=bool(done and info["goal"]), collision=bool(info["collision"]),
+            fell=bool(done and info["fell"]), power=rec.power_w))
+        self.episode_return += r
+        for k, v in terms.as_dict().items():
+            self.term_sums[k] = self.term_sums.get(k, 0.0) + v
+        if not (np.all(np.isfinite(rec.obs)) and np.all(np.isfinite(obs_next)) and math.isfinite(r)):
+            return
+        source = SOURCE_STUDENT if rec.source == "student" else SOURCE_TEACHER
+        u = self.norm.action.to_unit(rec.applied)
+        self.buffer.add(self.norm.obs.normalize(rec.obs), u, r, self.norm.obs.normalize(obs_next), done, source)
+        self.env_steps += 1
+        if self.learn:
+            self.learner.notify_steps(1)
+
+    # -- physics prior ---------------------------------------------------------------------
+    def fit_physics_prior(self, samples: int, epochs: int = 30, seed: int = 0, lr: float = 1e-3) -> float:
+        """Regress the actor onto the model acceleration over tracking errors drawn in S; final MSE (unit)."""
+        loc = load_locomotion_config()
+        rng = np.random.default_rng(seed)
+        scale = np.asarray(self.cfg.observation.e_scale, dtype=float)
+        obs = np.zeros((samples, 12))
+        obs[:, 0] = rng.uniform(0.0, 5.0, samples)
+        obs[:, 1] = rng.uniform(-math.pi, math.pi, samples)
+        obs[:, E_SLICE] = rng.uniform(-1.0, 1.0, (samples, 10)) * scale
+        obs[:, 2 + 3] = 0.0                                   # e_yaw is always 0 (REFERENCE §1)
+        target = np.stack([self.norm.action.to_unit(model_accel(o[E_SLICE], loc.model_accel, loc.action_set))
+                           for o in obs])
+        x = torch.as_tensor(self.norm.obs.normalize(obs), dtype=torch.float32)
+        y = torch.as_tensor(target, dtype=torch.float32)
+        actor = self.agent.actor
+        opt = torch.optim.Adam(actor.parameters(), lr=lr)
+        gen = torch.Generator().manual_seed(seed)
+        loss = torch.tensor(0.0)
+        for _ in range(epochs):
+            perm = torch.randperm(samples, generator=gen)
+            for i in range(0, samples, 256):
+                idx = perm[i:i + 256]
+                loss = torch.mean((actor(x[idx]) - y[idx]) ** 2)
+                opt.zero_grad()
+                loss.backward()
+                opt.step()
+        with torch.no_grad():
+            mse = float(torch.mean((actor(x) - y) ** 2))
+            self.agent.actor_target.load_state_dict(actor.state_dict())
+        self.learner.sync()
+        return mse
+
+    # -- checkpoints -----------------------------------------------------------------------
+    def save(self, path: str | Path, extra: dict[str, Any] | None = None) -> Path:
+        with self.learner.paused() as agent:
+            return save_checkpoint(path, agent, self.norm, to_dict(self.cfg),
+                                   counts={"env_steps": self.env_steps}, extra=extra)
+
+    def load(self, path: str | Path) -> None:
+        info = load_checkpoint(path, self.agent, self.norm)
+        self.env_steps = int(info.counts.get("env_steps", 0))
+        self.learner.sync()
+
+
+@dataclass
+class EpisodeLog:
+    episode: int
+    seed: int
+    result: dict[str, Any]
+    ret: float
+    terms: dict[str, float] = field(default_factory=dict)
+    updates: int = 0
+
+
+def train(world: str, episodes: int, out: str | Path, start_from: str | Path | None = None, seed: int = 0,
+          prior_samples: int = 20000, max_time_s: float = 90.0, learn: bool = True, navigation: bool | None = None,
+          teacher_profile: str | None = None, student_overrides: dict | None = None,
+          progress: bool = True) -> list[EpisodeLog]:
+    """Train (or, with ``learn=False``, evaluate) the student for ``episodes`` episodes; see the module doc."""
+    over = {"learner": {"mode": "inline"}, "agent": {"seed": seed}}
+    for k, v in (student_overrides or {}).items():
+        over.setdefault(k, {}).update(v)
+    student = LearningStudent(load_student_config(overrides=over), learn=learn)
+    if start_from:
+        student.load(start_from)
+    elif prior_samples > 0:
+        mse = student.fit_physics_prior(prior_samples, seed=seed)
+        _say(progress, f"physics prior: actor fitted to the model acceleration on {prior_samples} errors, MSE {mse:.2e}")
+    nav = (world != "flat") if navigation is None else navigation
+    loop = FastLoop(LoopOptions(world=world, seed=seed, navigation=nav, max_time_s=max_time_s,
+                                teacher_profile=teacher_profile), student)
+    logs: list[EpisodeLog] = []
+    falls = 0
+    bar = _bar(episodes, progress)
+    try:
+        for ep in range(episodes):
+            student.begin_episode()
+            res: EpisodeResult = loop.run_episode(seed=seed + ep, keep_records=False, on_tick=student.on_tick)
+            falls += int(res.fell)
+            logs.append(EpisodeLog(ep, seed + ep, res.summary(), student.episode_return, dict(student.term_sums),
+                                   student.learner.stats().get("updates", 0)))
+            if learn:
+                student.save(out, extra={"world": world, "episodes": ep + 1, "seed": seed, "falls": falls})
+            if bar is not None:
+                bar.set_postfix(falls=falls, teacher=f"{res.teacher_share:.0%}", ret=f"{student.episode_return:.0f}",
+                                t=f"{res.sim_time:.1f}s", wp=res.summary()["waypoints"])
+                bar.update(1)
+    finally:
+        loop.close()
+        if bar is not None:
+            bar.close()
+    return logs
+
+
+def _bar(total: int, enabled: bool):  # noqa: ANN202 - tqdm or None
+    if not enabled:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=total, unit="ep", desc="runtime learning", file=sys.stderr, dynamic_ncols=True)
+
+
+def _say(enabled: bool, text: str) -> None:
+    if enabled:
+        print(text, file=sys.stderr, flush=True)
+
+
+def main(argv: list[str] | None = None) -> int:
+    import argparse
+    import json
+
+    ap = argparse.ArgumentParser(prog="rtl train", description="Train the HP-Student in the fast loop "
+                                 "(physics prior, then episodes with the teacher on).")
+    ap.add_argument("--world", default="flat", help="world name or YAML (default: flat, the source domain)")
+    ap.add_argument("--episodes", type=int, default=5)
+    ap.add_argument("--out", default=str(DEFAULT_CHECKPOINT), help="checkpoint written after every episode")
+    ap.add_argument("--from", dest="start_from", default=None, help="start from this checkpoint")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--prior-samples", type=int, default=20000, help="physics prior samples (0: none)")
+    ap.add_argument("--max-time", type=float, default=90.0, help="episode limit, sim s")
+    ap.add_argument("--teacher", default=None, help="teacher profile (default: the default profile)")
+    ap.add_argument("--eval", action="store_true", help="frozen, no exploration, no checkpoint (evaluation)")
+    ap.add_argument("--log", default=None, help="write the per-episode log (JSON lines) here")
+    a = ap.parse_args(argv)
+    if a.episodes < 1:
+        print("rtl train: --episodes must be >= 1", file=sys.stderr)
+        return 2
+    if a.start_from and not Path(a.start_from).is_file():
+        print(f"rtl train: no checkpoint at {a.start_from}", file=sys.stderr)
+        return 2
+    t0 = time.perf_counter()
+    logs = train(a.world, a.episodes, a.out, a.start_from, a.seed, a.prior_samples, a.max_time, learn=not a.eval,
+                 teacher_profile=a.teacher)
+    lines = [json.dumps({"episode": g.episode, "seed": g.seed, "return": round(g.ret, 1), "updates": g.updates,
+                         **g.result, "terms": {k: round(v, 1) for k, v in g.terms.items()}}) for g in logs]
+    if a.log:
+        Path(a.log).parent.mkdir(parents=True, exist_ok=True)
+        Path(a.log).write_text("\n".join(lines) + "\n")
+    for line in lines:
+        print(line)
+    falls = sum(int(g.result["fell"]) for g in logs)
+    print(f"{len(logs)} episodes in {time.perf_counter() - t0:.0f} s: {falls} falls"
+          + ("" if a.eval else f"; checkpoint {a.out}"), file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,64 @@
+"""Runtime learning in the fast loop: physics prior, transitions with their sources, learning, checkpoints."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from rtl_bringup.fast_loop import FastLoop, LoopOptions
+from rtl_bringup.runtime_learning import LearningStudent, main as train_main
+from rtl_locomotion.locomotion_config import load_locomotion_config
+from rtl_locomotion.model_accel import model_accel
+from rtl_locomotion.student.config import load_student_config
+from rtl_locomotion.student.replay_buffer import SOURCE_STUDENT, SOURCE_TEACHER
+
+
+def _student(**learner) -> LearningStudent:
+    over = {"learner": {"mode": "inline", "learning_starts": 64, **learner}, "agent": {"batch_size": 32}}
+    return LearningStudent(load_student_config(overrides=over))
+
+
+def test_physics_prior_reproduces_the_model_acceleration() -> None:
+    st = _student()
+    assert st.fit_physics_prior(4000, epochs=20) < 5e-3
+    loc = load_locomotion_config()
+    e = np.zeros(10)
+    e[0], e[4] = -0.05, -0.2                               # low and slow: the model pushes up and forward
+    a = st.act(0, 0.0, np.concatenate(([2.0, 0.1], e)))
+    want = model_accel(e, loc.model_accel, loc.action_set)
+    assert np.allclose(a, want, atol=0.6), (a, want)
+    assert a[2] > 0 and a[0] > 0
+
+
+def test_transitions_carry_sources_rewards_and_learning_happens(tmp_path: Path) -> None:
+    st = _student()
+    st.fit_physics_prior(2000, epochs=5)
+    loop = FastLoop(LoopOptions(world="flat", navigation=False), st)
+    try:
+        st.begin_episode()
+        res = loop.run_episode(max_time_s=2.0, on_tick=st.on_tick)
+    finally:
+        loop.close()
+    assert not res.fell
+    counts = st.buffer.counts()
+    assert counts["size"] == res.ticks - 1                 # one transition per tick pair; the last is cut off
+    src = st.buffer._src[: counts["size"]]                  # noqa: SLF001 - the stored flags themselves
+    sources = [r.source for r in res.records][:-1]
+    assert np.array_equal(src == SOURCE_TEACHER, np.array([s != "student" for s in sources]))
+    assert (src == SOURCE_STUDENT).any() and (src == SOURCE_TEACHER).any()   # start-up patch, then the student
+    assert st.learner.stats()["updates"] > 0
+    assert np.isfinite(st.episode_return) and st.term_sums["energy"] < 0
+    before = [p.detach().clone() for p in st.agent.actor.parameters()]
+    path = st.save(tmp_path / "s.pt")
+    other = _student()
+    other.load(path)
+    assert other.env_steps == st.env_steps
+    for p, q in zip(before, other.agent.actor.parameters()):
+        assert np.allclose(p.numpy(), q.detach().numpy())
+
+
+def test_train_command_rejects_bad_input(tmp_path: Path, capsys) -> None:  # noqa: ANN001
+    assert train_main(["--episodes", "0"]) == 2
+    assert train_main(["--from", str(tmp_path / "missing.pt")]) == 2
+    err = capsys.readouterr().err
+    assert "episodes" in err and "no checkpoint" in err
