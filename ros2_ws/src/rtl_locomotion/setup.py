@@ -20,5 +20,6 @@ setup(
                                           "leg_controller = rtl_locomotion.leg_controller_node:main",
                                           "teacher = rtl_locomotion.teacher_node:main",
                                           "coordinator = rtl_locomotion.coordinator_node:main",
-                                          "scripted_student = rtl_locomotion.scripted_student_node:main"]},
+                                          "scripted_student = rtl_locomotion.scripted_student_node:main",
+                                          "student = rtl_locomotion.student_node:main"]},
 )

@@ -1,0 +1,50 @@
+"""The HP-Student node over DDS: one action per tick, stamped like the error, from its checkpoint."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from geometry_msgs.msg import AccelStamped
+from std_srvs.srv import SetBool
+
+from ros_graph import nodes, probe
+from rtl_bringup.runtime_learning import LearningStudent
+from rtl_common.ros_convert import accel_to_array, seconds_of
+from rtl_interfaces.msg import CoordinatorStatus, TrackingError
+from rtl_locomotion.student.config import load_student_config
+
+
+def test_student_node_acts_every_tick_and_keeps_the_robot_walking(tmp_path: Path) -> None:
+    st = LearningStudent(load_student_config(overrides={"learner": {"mode": "inline"}}))
+    st.fit_physics_prior(4000, epochs=20)
+    ckpt = st.save(tmp_path / "student.pt")
+    graph = [("sim_bridge", "rtl_sim_bridge.bridge_node",
+              {"mode": "lockstep", "world": "flat", "overrides": "{start_paused: true, camera_enabled: false}"}),
+             ("sensing", "rtl_sensing.sensing_node", {}),
+             ("teacher", "rtl_locomotion.teacher_node", {}),
+             ("coordinator", "rtl_locomotion.coordinator_node", {}),
+             ("student", "rtl_locomotion.student_node", {"checkpoint": str(ckpt)}),
+             ("leg_controller", "rtl_locomotion.leg_controller_node",
+              {"action_source": "topic", "wait_for_reference": False})]
+    with nodes(*graph) as procs, probe() as p:
+        p.listen("/locomotion/status", CoordinatorStatus)
+        p.listen("/locomotion/student/action", AccelStamped)
+        p.listen("/state/error", TrackingError)
+        pause = p.create_client(SetBool, "/sim/pause")
+        assert p.spin_until(lambda: pause.service_is_ready() and p.count_publishers("/locomotion/student/action") >= 1
+                            and p.count_publishers("/joint_commands") >= 1, 60.0, procs), "graph did not come up"
+        pause.call_async(SetBool.Request(data=False))
+        status = p.msgs["/locomotion/status"]
+        assert p.spin_until(lambda: status and seconds_of(status[-1].header.stamp) >= 4.0, 120.0, procs)
+        errors = {seconds_of(m.header.stamp): np.asarray(m.s) for m in p.msgs["/state/error"]}
+        actions = {seconds_of(m.header.stamp): accel_to_array(m.accel) for m in p.msgs["/locomotion/student/action"]}
+        statuses = list(status)
+    ticks = [t for t in errors if 0.5 <= t <= 4.0]
+    assert len(ticks) > 150
+    assert all(t in actions for t in ticks), "every error is answered, stamped with its tick"
+    a = np.array([actions[t] for t in ticks])
+    assert np.all(np.abs(a[:, :3]) <= 10.0) and np.all(np.abs(a[:, 3:]) <= 20.0)
+    student_share = np.mean([m.mode == "student" for m in statuses if seconds_of(m.header.stamp) >= 1.0])
+    assert student_share > 0.8, f"the physics-prior student should be in charge (got {student_share:.0%})"
+    heights = np.array([errors[t][0] for t in ticks])
+    assert heights.min() > 0.2, "no fall"
