@@ -178,8 +178,7 @@ class FastLoop:
         self.estimator.reset(position=gt.pos[:2], stamp=None)
         self.navigator = Navigator(self.nav_cfg)
         if self.teacher is not None:
-            self.teacher.schedule.reset()
-            self.teacher._patch = None  # noqa: SLF001 - a fresh episode starts without a patch
+            self.teacher.reset()
         if self.coordinator is not None:
             self.coordinator.reset()
         self.tick = 0

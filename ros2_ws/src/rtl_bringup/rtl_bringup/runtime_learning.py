@@ -33,20 +33,21 @@ from rtl_locomotion.locomotion_config import load_locomotion_config
 from rtl_locomotion.model_accel import model_accel
 from rtl_locomotion.student.agent import Agent
 from rtl_locomotion.student.checkpoint import load_checkpoint, save_checkpoint
-from rtl_locomotion.student.config import StudentConfig, load_student_config
+from rtl_locomotion.student.config import CONFIG, StudentConfig, load_student_config
 from rtl_locomotion.student.learner import BackgroundLearner
 from rtl_locomotion.student.normalization import E_SLICE, I_D_WP, Normalization
 from rtl_locomotion.student.replay_buffer import SOURCE_STUDENT, SOURCE_TEACHER, ReplayBuffer
 from rtl_locomotion.student.reward import Reward, RewardInputs
 
 DEFAULT_CHECKPOINT = Path(__file__).resolve().parent / "models" / "student.pt"
+RUNTIME_CONFIG = CONFIG.parent / "student_runtime.yaml"   # student.yaml + critic warm-up, smaller actor step
 
 
 class LearningStudent:
     """The HP-Student inside the fast loop (see the module docstring)."""
 
     def __init__(self, cfg: StudentConfig | None = None, learn: bool = True, explore: bool | None = None) -> None:
-        self.cfg = cfg or load_student_config(overrides={"learner": {"mode": "inline"}})
+        self.cfg = cfg or load_student_config(RUNTIME_CONFIG, overrides={"learner": {"mode": "inline"}})
         torch.set_num_threads(int(self.cfg.agent.torch_threads))
         self.norm = Normalization.from_config(self.cfg)
         self.agent = Agent(self.cfg.agent)
@@ -169,7 +170,7 @@ def train(world: str, episodes: int, out: str | Path, start_from: str | Path | N
     over = {"learner": {"mode": "inline"}, "agent": {"seed": seed}}
     for k, v in (student_overrides or {}).items():
         over.setdefault(k, {}).update(v)
-    student = LearningStudent(load_student_config(overrides=over), learn=learn)
+    student = LearningStudent(load_student_config(RUNTIME_CONFIG, overrides=over), learn=learn)
     if start_from:
         student.load(start_from)
     elif prior_samples > 0:

@@ -1431,6 +1431,16 @@ class Teacher:
                                     self.centre(e_pred), self.tau,
                                     time_limit_s=self.cfg.solver.time_limit_s))
 
+    def reset(self) -> None:
+        """A new episode: no patch, no gain carried over (the verified default gain stays), counters kept."""
+        self.schedule.reset()
+        self._patch = None
+        self._e_prev = None
+        self.last_verified = None
+        self.at_hand = None
+        self.worker.close()
+        self.worker = SolveAheadWorker(self.cfg, self.cfg.worker.mode)
+
     def close(self) -> None:
         """Stop the worker (idempotent)."""
         self.worker.close()

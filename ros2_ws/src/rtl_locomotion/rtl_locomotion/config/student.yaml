@@ -50,6 +50,7 @@ agent:
   batch_size: 256
   exploration_std: 0.02   # unit action space, symmetric, then clipped to [-1, 1]
   grad_clip: 0.0
+  actor_delay_updates: 0  # critic-only updates before the actor learns (student_runtime.yaml: 2000)
   td3:
     target_noise: 0.2
     target_noise_clip: 0.5

@@ -220,7 +220,10 @@ class Agent:
         out = {"critic_loss": float(critic_loss.detach()), "q_mean": float(qs[0].detach().mean()),  # type: ignore[union-attr]
                "target_mean": float(target.mean())}
 
-        if not self.td3 or self.update_count % cfg.td3.policy_delay == 0:
+        warming = self.update_count <= cfg.actor_delay_updates
+        if warming:
+            _polyak(self.critic_targets, self.critics, cfg.polyak)
+        elif not self.td3 or self.update_count % cfg.td3.policy_delay == 0:
             self.critics.requires_grad_(False)
             actor_loss = -self.critics[0](obs, self.actor(obs)).mean()
             self.actor_opt.zero_grad(set_to_none=True)

@@ -116,6 +116,9 @@ class AgentConfig:
     batch_size: int = spec(256, ge=1, le=65536, doc="transitions per update")
     exploration_std: float = spec(0.02, ge=0.0, le=1.0, doc="Gaussian exploration in the unit action space")
     grad_clip: float = spec(0.0, ge=0.0, le=1e6, doc="max gradient norm per network (0: off)")
+    actor_delay_updates: int = spec(0, ge=0, le=10_000_000,
+                                    doc="critic-only updates before the actor learns (a warm-up that keeps a "
+                                        "prior policy from being pulled by an untrained critic)")
     td3: TD3Config = field(default_factory=TD3Config)
     seed: int = spec(0, ge=0, le=2**31 - 1, doc="weights, exploration, target noise, sampling")
     torch_threads: int = spec(1, ge=0, le=64, doc="torch.set_num_threads (0: leave torch's default)")
