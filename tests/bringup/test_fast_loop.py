@@ -32,7 +32,12 @@ def test_bad_option_is_rejected() -> None:
 
 def test_teacher_alone_walks_and_the_same_seed_repeats() -> None:
     _, a = _run(None, 3.0)
-    _, b = _run(None, 3.0)
+    loop = FastLoop(LoopOptions(world="flat", navigation=False, seed=5))
+    try:
+        loop.run_episode(max_time_s=4.0)                    # another episode first: nothing may carry over
+        b = loop.run_episode(seed=0, max_time_s=3.0)
+    finally:
+        loop.close()
     assert not a.fell and a.ticks == 150
     assert a.teacher_share == 1.0                      # no student: every tick is the teacher's
     assert {r.reason for r in a.records} - {"student_missing", "teacher_window", "trigger_margin_no_prev",

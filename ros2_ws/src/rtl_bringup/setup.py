@@ -10,7 +10,7 @@ setup(
     license="Apache-2.0",
     python_requires=">=3.11",
     packages=find_packages(exclude=["test*"]),
-    package_data={PACKAGE: ["config/*.yaml", "config/*/*.yaml", "*.xml"]},
+    package_data={PACKAGE: ["config/*.yaml", "config/*/*.yaml", "*.xml", "models/*.pt"]},
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),

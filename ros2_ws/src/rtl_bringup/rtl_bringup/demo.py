@@ -78,7 +78,7 @@ def summarize(rec: Recorder, world_name: str, seed: int, out: Path) -> dict[str,
     log = EpisodeLog(t=t, position=pos, height=height, rpy=rpy, t_joint=tj, tau=tau, qd=qd,
                      waypoints=world.waypoints, reached_times=reached, t_start=t_start)
     metrics = episode_metrics(log)
-    modes = [s.mode for s in rec.status]
+    modes = [s.mode for s in rec.status if seconds_of(s.header.stamp) >= t_start]   # after arming
     activations = rec.status[-1].teacher_activations if rec.status else 0
     share = modes.count("teacher") / len(modes) if modes else 0.0
     _plots(out, t, v_world, rpy, height, rec, world)
@@ -155,7 +155,7 @@ def _plots(out: Path, t: np.ndarray, v_world: np.ndarray, rpy: np.ndarray, heigh
     plt.close(fig)
 
 
-def run_demo(profile: str = "default", world: str = "wild", seed: int = 0, max_seconds: float = 120.0) -> int:
+def run_demo(profile: str = "runtime", world: str = "wild", seed: int = 0, max_seconds: float = 120.0) -> int:
     import re
 
     os.environ.setdefault("ROS_DOMAIN_ID", str(random.Random(os.getpid()).randint(1, 100)))
@@ -211,7 +211,8 @@ def run_demo(profile: str = "default", world: str = "wild", seed: int = 0, max_s
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="rtl demo", description=__doc__.splitlines()[0])
-    parser.add_argument("--profile", default="default", help="launch profile (default: default)")
+    parser.add_argument("--profile", default="runtime",
+                        help="launch profile (default: runtime = teacher, coordinator and the shipped student)")
     parser.add_argument("--world", default="wild", help="world name or YAML path (default: wild)")
     parser.add_argument("--seed", type=int, default=0, help="world seed (default: 0)")
     parser.add_argument("--max-seconds", type=float, default=120.0, help="sim seconds at most (default: 120)")

@@ -16,6 +16,9 @@ from rtl_common.config import ConfigError, load_yaml, spec
 PROFILE_DIR = Path(__file__).with_name("config") / "profiles"
 
 
+TAKES = ("world", "seed", "mode", "log_dir")
+
+
 @dataclass
 class NodeSpec:
     """One node process: ``python -m module --ros-args -p k:=v ...``."""
@@ -23,7 +26,8 @@ class NodeSpec:
     name: str = spec(doc="process name (log prefix)")
     module: str = spec(doc="Python module with a main(), e.g. rtl_sim_bridge.bridge_node")
     params: dict[str, Any] = spec(default_factory=dict, doc="ROS parameters")
-    takes: list[str] = spec(default_factory=list, doc="profile keys injected as parameters: world, seed, mode")
+    takes: list[str] = spec(default_factory=list, doc="profile keys injected as parameters: world, seed, mode; "
+                                                                "log_dir = <output_dir>/<run stamp>-<node name>")
     required: bool = spec(True, doc="its death stops the launch (non-zero exit)")
 
 
@@ -59,14 +63,18 @@ class LaunchProfile:
         for i, n in enumerate(self.nodes):
             if importlib.util.find_spec(n.module.split(".")[0]) is None:
                 raise ValueError(f"nodes[{i}].module: package of '{n.module}' is not installed")
-            bad = [k for k in n.takes if k not in ("world", "seed", "mode")]
+            bad = [k for k in n.takes if k not in TAKES]
             if bad:
-                raise ValueError(f"nodes[{i}].takes: unknown key '{bad[0]}' (allowed: world, seed, mode)")
+                raise ValueError(f"nodes[{i}].takes: unknown key '{bad[0]}' (allowed: {', '.join(TAKES)})")
 
-    def node_params(self, node: NodeSpec) -> dict[str, Any]:
+    def node_params(self, node: NodeSpec, run_stamp: str = "") -> dict[str, Any]:
+        """The node's parameters with the ``takes`` keys filled in (``run_stamp``: the run's directory name)."""
         params = dict(node.params)
         for key in node.takes:
-            params[key] = getattr(self, key)
+            if key == "log_dir":
+                params[key] = str(Path(self.output_dir) / f"{run_stamp or 'run'}-{node.name}")
+            else:
+                params[key] = getattr(self, key)
         return params
 
 

@@ -124,8 +124,9 @@ class Launch:
 
     def start(self) -> None:
         p = self.profile
+        stamp = time.strftime("%Y%m%d-%H%M%S")
         for spec in p.nodes:
-            params = p.node_params(spec)
+            params = p.node_params(spec, stamp)
             if spec.module == "rtl_locomotion.leg_controller_node" and p.arm:
                 params.setdefault("armed", False)
             self.procs.append(self.NodeProcess(spec.name, spec.module, params, log=self.log))
@@ -134,7 +135,7 @@ class Launch:
             if importlib.util.find_spec("rtl_bringup.recorder_node") is None:
                 self.say("recorder not available in this installation: not recording")
                 return
-            self.bag_dir = Path(p.output_dir) / time.strftime("%Y%m%d-%H%M%S")
+            self.bag_dir = Path(p.output_dir) / stamp
             self.recorder = self.NodeProcess("recorder", "rtl_bringup.recorder_node",
                                              {"output": str(self.bag_dir)}, log=self.log)
             self.say(f"started recorder (pid {self.recorder.pid}) -> {self.bag_dir}")

@@ -62,9 +62,14 @@ class LegController:
         self.last_stance: StanceResult | None = None
 
     def reset(self) -> None:
-        """Restart the gait clock and the contact-state machine."""
+        """A fresh start: gait clock, contact-state machine, swing plans (world-frame lift-off and
+        touchdown points of the last run) and the stance QP's warm start."""
         self.gait.reset()
         self.ground = GroundPlane(self.geom.foot_radius, self.cfg.swing.ground_from_feet)
+        self.swing = SwingPlanner(self.cfg.swing, self.geom, self.speed_limits)
+        self.qp = StanceQP(self.cfg.stance, self.cfg.body)
+        self.lsq = StanceLSQ(self.cfg.stance, self.cfg.body)
+        self.last_stance = None
 
     # -- actions ------------------------------------------------------------------------
     def model_action(self, state: RobotState, vx_ref: float, wz_ref: float) -> np.ndarray:

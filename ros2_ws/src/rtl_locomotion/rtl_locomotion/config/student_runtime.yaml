@@ -1,4 +1,4 @@
-# HP-Student for runtime learning from the physics prior (`rtl train`): student.yaml with two changes, marked.
+# HP-Student for runtime learning from the physics prior (`rtl train`): student.yaml with three changes, marked.
 # Bounds and docs of every key: rtl_locomotion/student/config.py.
 observation:              # o = [d_wp, psi_wp, e(10)] -> clip(o / scale, -clip, clip)
   d_wp_scale: 5.0         # m
@@ -62,7 +62,7 @@ buffer:
   teacher_fraction: null  # null: uniform over student and teacher tuples
 learner:
   mode: thread            # thread | inline (deterministic, for tests and reproducible runs)
-  update_ratio: 1.0       # updates per robot step
+  update_ratio: 0.25      # updates per robot step (student.yaml: 1.0; an update costs ~50 ms on 1 core here)
   learning_starts: 1000
   sync_every: 10          # updates between copies of the actor to the acting policy
   max_backlog: 100.0

@@ -1,0 +1,48 @@
+# The full graph with runtime learning: teacher, coordinator (its own MCAP log) and the HP-Student.
+# `rtl launch runtime` runs this; the student loads the shipped checkpoint (rtl_bringup/models/student.pt).
+world: wild            # world name (rtl_sim_bridge/config/worlds) or path
+seed: 0
+mode: lockstep         # lockstep: the graph sets the pace (faster than real time when it can)
+duration_s: 0          # sim seconds after arming; 0 = until Ctrl-C / SIGTERM or the course is done
+stop_when_done: true   # stop when /nav/status says all waypoints are reached
+arm: true              # arm the leg controller once the health check passes
+record: true           # record every topic to MCAP under output_dir/<timestamp>/
+output_dir: runs
+
+health:                # expected topics and rates (Hz of sim time) before arming
+  timeout_s: 60
+  window_s: 1.0
+  tolerance: 0.2
+  topics:
+    /clock: 50
+    /joint_states: 50
+    /imu: 100
+    /camera/points: 10
+    /state/odom: 50
+    /state/error: 50
+    /nav/reference: 50
+    /joint_commands: 50
+    /locomotion/student/action: 50
+    /locomotion/action: 50
+
+nodes:                 # started in this order, stopped in reverse
+  - name: sim_bridge
+    module: rtl_sim_bridge.bridge_node
+    takes: [world, seed, mode]
+  - name: sensing
+    module: rtl_sensing.sensing_node
+  - name: navigation
+    module: rtl_navigation.navigation_node
+    takes: [world]
+  - name: teacher
+    module: rtl_locomotion.teacher_node
+  - name: coordinator
+    module: rtl_locomotion.coordinator_node
+    takes: [log_dir]     # its own arbitration log: <output_dir>/<stamp>-coordinator/
+  - name: student
+    module: rtl_locomotion.student_node
+  - name: leg_controller
+    module: rtl_locomotion.leg_controller_node
+    params:
+      action_source: topic   # the coordinator's /locomotion/action
+    takes: [mode]        # lockstep: wait up to 1 s for the tick's action and reference (deterministic runs)
