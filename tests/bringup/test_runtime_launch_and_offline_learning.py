@@ -1,0 +1,64 @@
+"""`rtl launch runtime` (teacher, coordinator with its own log, student) then `rtl learn --from BAG`."""
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from rtl_bringup.bag import info
+from rtl_bringup.offline import transitions_from_bag
+from rtl_bringup.runtime_learning import LearningStudent
+from rtl_common.dds import confined_env
+from rtl_locomotion.student.checkpoint import read_checkpoint
+from rtl_locomotion.student.replay_buffer import SOURCE_STUDENT, SOURCE_TEACHER
+
+
+def _cli(*args: str, timeout: float = 300.0) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "rtl_bringup.cli", *args], env=confined_env(), text=True,
+                          capture_output=True, timeout=timeout, stdin=subprocess.DEVNULL)
+
+
+def test_runtime_run_is_recorded_and_learned_from_offline(tmp_path: Path) -> None:
+    start = LearningStudent()
+    start.fit_physics_prior(4000, epochs=20)
+    ckpt = start.save(tmp_path / "start.pt")
+    profile = (Path(__file__).resolve().parents[2] / "ros2_ws/src/rtl_bringup/rtl_bringup/config/profiles"
+               / "runtime.yaml").read_text().replace("module: rtl_locomotion.student_node",
+                                                     f"module: rtl_locomotion.student_node\n    params:\n"
+                                                     f"      checkpoint: '{ckpt}'")
+    (tmp_path / "p.yaml").write_text(profile)
+    run = _cli("launch", str(tmp_path / "p.yaml"), "--world", "flat", "--duration", "6",
+               "--output-dir", str(tmp_path / "runs"))
+    assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-2000:]
+    bags = sorted(p for p in (tmp_path / "runs").iterdir() if p.is_dir())
+    rec = [p for p in bags if not p.name.endswith("-coordinator")]
+    own = [p for p in bags if p.name.endswith("-coordinator")]
+    assert len(rec) == 1 and len(own) == 1, bags           # the recorder's bag and the coordinator's own log
+    topics = set(info(own[0])["topics"])
+    assert {"/locomotion/status", "/locomotion/action"} <= topics
+
+    tr = transitions_from_bag(rec[0], start.reward)
+    assert len(tr) > 200                                    # 4 s disarmed + 6 s walking at 50 Hz
+    assert (tr.source == SOURCE_STUDENT).any() and (tr.source == SOURCE_TEACHER).any()
+    assert np.all(np.isfinite(tr.reward)) and np.all(np.abs(tr.action[:, :3]) <= 10.0)
+
+    out = tmp_path / "offline.pt"
+    learn = _cli("learn", "--from", str(rec[0]), "--checkpoint", str(ckpt), "--out", str(out), "--updates", "300")
+    assert learn.returncode == 0, learn.stderr[-3000:]
+    before, after = (float(x) for x in
+                     learn.stdout.split("critic loss on the bags' transitions: ")[1].split(";")[0].split(" -> "))
+    assert after < before, learn.stdout
+    a, b = read_checkpoint(ckpt)["agent"], read_checkpoint(out)["agent"]
+    changed = [k for k in a["critics"] if not torch.equal(a["critics"][k], b["critics"][k])]
+    assert changed, "offline learning changed the critic"
+    assert read_checkpoint(out)["extra"]["transitions"] == len(tr)
+
+
+def test_learn_rejects_bad_bags_in_one_line(tmp_path: Path) -> None:
+    (tmp_path / "empty").mkdir()
+    res = _cli("learn", "--from", str(tmp_path / "empty"), "--out", str(tmp_path / "x.pt"), "--checkpoint", "")
+    assert res.returncode == 2 and "Traceback" not in res.stderr
+    assert len([line for line in res.stderr.splitlines() if line.startswith("rtl learn:")]) == 1
