@@ -34,11 +34,14 @@ def test_runtime_run_is_recorded_and_learned_from_offline(tmp_path: Path) -> Non
                "--output-dir", str(tmp_path / "runs"))
     assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-2000:]
     bags = sorted(p for p in (tmp_path / "runs").iterdir() if p.is_dir())
-    rec = [p for p in bags if not p.name.endswith("-coordinator")]
+    rec = [p for p in bags if not p.name.endswith(("-coordinator", "-student"))]
     own = [p for p in bags if p.name.endswith("-coordinator")]
     assert len(rec) == 1 and len(own) == 1, bags           # the recorder's bag and the coordinator's own log
     topics = set(info(own[0])["topics"])
     assert {"/locomotion/status", "/locomotion/action"} <= topics
+    # the learning student saved what it collected beside them at shutdown
+    learned = read_checkpoint(tmp_path / "runs" / (rec[0].name + "-student") / "student.pt")
+    assert learned["counts"]["env_steps"] > 200 and learned["extra"]["learned_on"] == "robot"
 
     tr = transitions_from_bag(rec[0], start.reward)
     assert len(tr) > 200                                    # 4 s disarmed + 6 s walking at 50 Hz

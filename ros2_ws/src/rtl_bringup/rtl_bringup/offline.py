@@ -14,7 +14,6 @@ The reward is :class:`rtl_locomotion.student.reward.Reward` (REFERENCE §4), the
 """
 from __future__ import annotations
 
-import math
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -23,13 +22,11 @@ from typing import Any
 import numpy as np
 
 from rtl_bringup.bag import BagError, iter_messages, message_class
-from rtl_locomotion.student.normalization import build_observation, wrap_angle
-from rtl_locomotion.student.replay_buffer import SOURCE_STUDENT, SOURCE_TEACHER, ReplayBuffer
-from rtl_locomotion.student.reward import Reward, RewardInputs, motor_power_samples
+from rtl_locomotion.student.replay_buffer import SOURCE_TEACHER, ReplayBuffer
+from rtl_locomotion.student.reward import Reward
+from rtl_locomotion.student.transitions import TransitionBuilder
 
 TOPICS = ("/locomotion/status", "/state/odom", "/nav/status", "/joint_states")
-FALL_HEIGHT_M = 0.15
-DESIRED_HEIGHT_M = 0.30
 
 
 @dataclass
@@ -55,9 +52,6 @@ def transitions_from_bag(bag: str | Path, reward: Reward) -> BagTransitions:
     """Rebuild the learning transitions of a recorded run (see the module docstring); BagError if unusable."""
     from rclpy.serialization import deserialize_message
 
-    from rtl_common.geometry import quat_to_rpy
-    from rtl_common.ros_convert import accel_to_array, odom_arrays
-
     classes: dict[str, Any] = {}
     events: list[tuple[float, int, str, Any]] = []
     order = {t: i for i, t in enumerate(("/nav/status", "/state/odom", "/joint_states", "/locomotion/status"))}
@@ -69,43 +63,14 @@ def transitions_from_bag(bag: str | Path, reward: Reward) -> BagTransitions:
         raise BagError(f"{bag}: no /locomotion/status messages (record a run with the coordinator: "
                        "rtl launch runtime)")
     events.sort(key=lambda e: (e[0], e[1]))     # a tick's odom, nav and joints before its decision
-    pose: tuple[float, float, float] | None = None
-    goal: tuple[float, float] | None = None
-    reached, done_nav, power = 0, False, 0.0
-    ticks: list[dict[str, Any]] = []
-    for _t, _o, topic, msg in events:
-        if topic == "/state/odom":
-            pos, quat, _, _ = odom_arrays(msg)
-            pose = (float(pos[0]), float(pos[1]), float(quat_to_rpy(quat)[2]))
-        elif topic == "/nav/status":
-            goal = None if msg.done else (float(msg.goal_x), float(msg.goal_y))
-            reached, done_nav = int(msg.reached), bool(msg.done)
-        elif topic == "/joint_states":
-            power = float(motor_power_samples(np.asarray(msg.effort, float), np.asarray(msg.velocity, float)))
-        else:
-            e = np.asarray(msg.e, dtype=float)
-            if pose is None or goal is None:
-                d, psi = 0.0, 0.0
-            else:
-                dx, dy = goal[0] - pose[0], goal[1] - pose[1]
-                d, psi = math.hypot(dx, dy), float(wrap_angle(math.atan2(dy, dx) - pose[2]))
-            ticks.append({"obs": build_observation(d, psi, e), "e": e, "a": accel_to_array(msg.applied_action),
-                          "src": SOURCE_STUDENT if msg.mode == "student" else SOURCE_TEACHER,
-                          "reached": reached, "goal": done_nav, "power": power,
-                          "fell": e[0] + DESIRED_HEIGHT_M < FALL_HEIGHT_M})
+    builder = TransitionBuilder(reward)
     rows = []
-    for k in range(len(ticks) - 1):
-        a, b = ticks[k], ticks[k + 1]
-        if not (np.all(np.isfinite(a["obs"])) and np.all(np.isfinite(b["obs"])) and np.all(np.isfinite(a["a"]))):
-            continue
-        done = bool(b["fell"] or b["goal"])
-        r, _ = reward(RewardInputs(e=a["e"], e_next=b["e"], d_prev=a["obs"][0],
-                                   d=a["obs"][0] if b["reached"] > a["reached"] else b["obs"][0],
-                                   waypoint_reached=b["reached"] > a["reached"], goal_reached=bool(b["goal"]),
-                                   fell=bool(b["fell"]), power=a["power"]))
-        rows.append((a["obs"], a["a"], r, b["obs"], done, a["src"]))
-        if done:
-            break
+    for _t, _o, topic, msg in events:
+        row = builder.feed(topic, msg)
+        if row is not None:
+            rows.append(row)
+            if row[4]:
+                break
     if not rows:
         raise BagError(f"{bag}: fewer than two decisions: no transition to learn from")
     obs, act, rew, nxt, done, src = (np.array(c) for c in zip(*rows))

@@ -7,9 +7,18 @@ message, the pose from the latest `/state/odom`, the current waypoint from the l
 
 Parameters: ``checkpoint`` (path; empty: the shipped ``rtl_bringup/models/student.pt`` when present,
 else an untrained actor, which asks for ~0 acceleration), ``config`` (student YAML), ``explore``
-(Gaussian exploration as in training; default false). A checkpoint whose normalisation differs from the
-configuration is refused (exit 2): a policy must run in the units it learned in. Learning on the robot
-runs in the fast loop (``rtl train``) in this version; this node acts frozen.
+(Gaussian exploration; default: on while learning), ``learn`` (default false: frozen, for evaluation),
+``log_dir`` (launcher-given run directory: ``save_to`` defaults to ``log_dir/student.pt``),
+``save_to`` (checkpoint written atomically every ``save_every_s`` wall seconds and at shutdown while
+learning; default: none). A checkpoint whose normalisation differs from the configuration is refused
+(exit 2): a policy must run in the units it learned in. ``config`` may name a profile: ``runtime``
+is ``config/student_runtime.yaml`` (critic warm-up, small actor step: learning from the shipped prior).
+
+Learning: the node rebuilds the transitions ``(o, a, r, o', done, source)`` from the coordinator's
+`/locomotion/status` (applied action, its source), `/state/odom`, `/nav/status` and `/joint_states`
+(:class:`rtl_locomotion.student.transitions.TransitionBuilder`, the same code `rtl learn` uses on bags)
+into its replay buffer, and a :class:`BackgroundLearner` thread updates the networks at ``update_ratio``
+per transition; acting uses the learner's acting copy and never waits for an update.
 """
 from __future__ import annotations
 
@@ -31,7 +40,8 @@ from rtl_common.config import ConfigError  # noqa: E402
 from rtl_common.geometry import quat_to_rpy  # noqa: E402
 from rtl_common.ros import run_node  # noqa: E402
 from rtl_common.ros_convert import array_to_accel, odom_arrays  # noqa: E402
-from rtl_interfaces.msg import NavStatus, TrackingError  # noqa: E402
+from rtl_interfaces.msg import CoordinatorStatus, NavStatus, TrackingError  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
 from rtl_locomotion.student.checkpoint import CheckpointError, load_checkpoint  # noqa: E402
 from rtl_locomotion.student.config import CONFIG, load_student_config  # noqa: E402
 from rtl_locomotion.student.normalization import Normalization, build_observation, wrap_angle  # noqa: E402
@@ -48,6 +58,15 @@ def shipped_checkpoint() -> Path | None:
     return DEFAULT_CHECKPOINT if DEFAULT_CHECKPOINT.is_file() else None
 
 
+def config_path(value: str) -> Path:
+    """A student YAML path, or a profile name: '' / 'default' = student.yaml, NAME = student_NAME.yaml."""
+    if not value or value == "default":
+        return CONFIG
+    if value.endswith((".yaml", ".yml")) or "/" in value:
+        return Path(value)
+    return CONFIG.parent / f"student_{value}.yaml"
+
+
 class StudentNode(Node):
     def __init__(self) -> None:
         super().__init__("student")
@@ -55,8 +74,7 @@ class StudentNode(Node):
 
         from rtl_locomotion.student.agent import Agent
 
-        cfg_path = self.declare_parameter("config", "").value or CONFIG
-        self.cfg = load_student_config(cfg_path)
+        self.cfg = load_student_config(config_path(self.declare_parameter("config", "").value))
         torch.set_num_threads(int(self.cfg.agent.torch_threads))
         self.norm = Normalization.from_config(self.cfg)
         agent = Agent(self.cfg.agent)
@@ -67,8 +85,27 @@ class StudentNode(Node):
                 load_checkpoint(ckpt, agent, self.norm)
             except (CheckpointError, OSError) as err:
                 raise ConfigError(f"parameter 'checkpoint' ({ckpt})", "<file>", str(err)) from None
-        self.policy = agent.acting_policy(np.random.default_rng(int(self.cfg.agent.seed) + 11))
-        self.explore = bool(self.declare_parameter("explore", False).value)
+        from rtl_locomotion.student.learner import BackgroundLearner
+        from rtl_locomotion.student.replay_buffer import ReplayBuffer
+        from rtl_locomotion.student.reward import Reward
+        from rtl_locomotion.student.transitions import TransitionBuilder
+
+        self.agent = agent
+        self.learn = bool(self.declare_parameter("learn", False).value)
+        self.explore = bool(self.declare_parameter("explore", self.learn).value)
+        log_dir = str(self.declare_parameter("log_dir", "").value)
+        self.save_to = str(self.declare_parameter("save_to", str(Path(log_dir) / "student.pt") if log_dir else "").value)
+        self.buffer = ReplayBuffer(self.cfg.buffer.capacity)
+        self.learner = BackgroundLearner(agent, self.buffer, self.cfg.learner)
+        self.learner.freeze(not self.learn)
+        self.builder = TransitionBuilder(Reward(self.cfg.reward))
+        self.transitions = 0
+        if self.learn:
+            self.learner.start()
+            self.create_subscription(CoordinatorStatus, "/locomotion/status", self.on_decision, QOS)
+            self.create_subscription(JointState, "/joint_states", self.on_joints, QOS)
+            if self.save_to:
+                self.create_timer(float(self.declare_parameter("save_every_s", 30.0).value), self.save)
         self._pose: tuple[float, float, float] | None = None
         self._goal: tuple[float, float] | None = None
         self.inference_s: list[float] = []
@@ -82,9 +119,45 @@ class StudentNode(Node):
     def on_odom(self, msg: Odometry) -> None:
         pos, quat, _, _ = odom_arrays(msg)
         self._pose = (float(pos[0]), float(pos[1]), float(quat_to_rpy(quat)[2]))
+        if self.learn:
+            self.builder.feed("/state/odom", msg)
 
     def on_status(self, msg: NavStatus) -> None:
         self._goal = None if msg.done else (float(msg.goal_x), float(msg.goal_y))
+        if self.learn:
+            self.builder.feed("/nav/status", msg)
+
+    def on_joints(self, msg: JointState) -> None:
+        self.builder.feed("/joint_states", msg)
+
+    def on_decision(self, msg: CoordinatorStatus) -> None:
+        """A decision of the coordinator closes the previous tick's transition: into the buffer, learn."""
+        row = self.builder.feed("/locomotion/status", msg)
+        if row is None:
+            return
+        o, a, r, o2, done, src = row
+        n = self.norm
+        self.buffer.add(n.obs.normalize(o), n.action.to_unit(a), r, n.obs.normalize(o2), done, src)
+        self.transitions += 1
+        self.learner.notify_steps(1)
+
+    def save(self) -> None:
+        if not self.save_to:
+            return
+        from rtl_common.config import to_dict
+        from rtl_locomotion.student.checkpoint import save_checkpoint
+
+        with self.learner.paused() as agent:
+            save_checkpoint(self.save_to, agent, self.norm, to_dict(self.cfg),
+                            counts={"env_steps": self.transitions}, extra={"learned_on": "robot"})
+
+    def close(self) -> None:
+        if self.learn:
+            self.learner.stop()
+            self.save()
+            st = self.learner.stats()
+            print(f"student: learned {st['updates']} updates on {self.transitions} transitions"   # rosout is gone
+                  + (f"; checkpoint {self.save_to}" if self.save_to else ""), flush=True)
 
     def observation(self, e: np.ndarray) -> np.ndarray:
         if self._pose is None or self._goal is None:
@@ -97,7 +170,7 @@ class StudentNode(Node):
         e = np.asarray(msg.e, dtype=float)
         if e.shape != (10,) or not np.all(np.isfinite(e)):
             return                       # nothing sensible to say: the coordinator replaces a missing action
-        u = self.policy.act(self.norm.obs.normalize(self.observation(e)), explore=self.explore)
+        u = self.learner.act(self.norm.obs.normalize(self.observation(e)), explore=self.explore)
         a = self.norm.action.to_physical(u)
         out = AccelStamped(accel=array_to_accel(a))
         out.header.stamp = msg.header.stamp

@@ -1,5 +1,6 @@
 # The full graph with runtime learning: teacher, coordinator (its own MCAP log) and the HP-Student.
-# `rtl launch runtime` runs this; the student loads the shipped checkpoint (rtl_bringup/models/student.pt).
+# `rtl launch runtime` runs this; the student starts from the shipped checkpoint (rtl_bringup/models/student.pt)
+# and keeps learning; what it learned is saved beside the bag.
 world: wild            # world name (rtl_sim_bridge/config/worlds) or path
 seed: 0
 mode: lockstep         # lockstep: the graph sets the pace (faster than real time when it can)
@@ -41,6 +42,10 @@ nodes:                 # started in this order, stopped in reverse
     takes: [log_dir]     # its own arbitration log: <output_dir>/<stamp>-coordinator/
   - name: student
     module: rtl_locomotion.student_node
+    params:
+      learn: true          # runtime learning: transitions from /locomotion/status, a background learner
+      config: runtime      # config/student_runtime.yaml
+    takes: [log_dir]     # the learned checkpoint: <output_dir>/<stamp>-student/student.pt
   - name: leg_controller
     module: rtl_locomotion.leg_controller_node
     params:
