@@ -86,3 +86,18 @@ def test_normalization_dict_round_trip_and_mismatch():
     other = load_student_config(overrides={"action": {"max_lin": 5.0}})
     diff = n.mismatch(Normalization.from_config(other))
     assert diff is not None and diff.startswith("action_scale")
+
+
+def test_waypoint_observation_from_pose_and_goal() -> None:
+    import math
+
+    from rtl_locomotion.student.normalization import waypoint_observation
+
+    e = np.arange(10, dtype=float)
+    o = waypoint_observation((1.0, 1.0, 0.0), (4.0, 1.0), e)
+    assert o[0] == 3.0 and o[1] == 0.0 and np.array_equal(o[2:], e)
+    o = waypoint_observation((0.0, 0.0, math.pi / 2), (-2.0, 0.0), e)       # facing +y, goal at -x: to the left
+    assert math.isclose(o[0], 2.0) and math.isclose(o[1], math.pi / 2)
+    o = waypoint_observation((0.0, 0.0, 3.0), (-1.0, -0.1), e)              # just across the +-pi seam: wrapped
+    assert -math.pi < o[1] <= math.pi and abs(o[1]) < 0.3
+    assert np.array_equal(waypoint_observation(None, (1.0, 1.0), e)[:2], [0.0, 0.0])

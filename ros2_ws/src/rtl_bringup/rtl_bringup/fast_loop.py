@@ -31,7 +31,7 @@ from rtl_locomotion.coordinator import Coordinator, Decision, load_coordinator_c
 from rtl_locomotion.leg_controller import LegController
 from rtl_locomotion.locomotion_config import load_locomotion_config
 from rtl_locomotion.state import RobotState
-from rtl_locomotion.student.normalization import build_observation, wrap_angle
+from rtl_locomotion.student.normalization import waypoint_observation
 from rtl_locomotion.student.reward import motor_power_samples
 from rtl_locomotion.teacher import Teacher
 from rtl_locomotion.teacher_model import load_teacher_config
@@ -230,11 +230,7 @@ class FastLoop:
 
     def observation(self, state: RobotState, e: np.ndarray) -> np.ndarray:
         """``[d_wp, psi_wp, e]`` from the estimated pose and the current waypoint."""
-        if self._goal is None:
-            return build_observation(0.0, 0.0, e)
-        dx = self._goal[0] - float(state.position[0])
-        dy = self._goal[1] - float(state.position[1])
-        return build_observation(math.hypot(dx, dy), float(wrap_angle(math.atan2(dy, dx) - state.yaw)), e)
+        return waypoint_observation((float(state.position[0]), float(state.position[1]), state.yaw), self._goal, e)
 
     def step(self) -> TickRecord:
         """One control tick (sense, plan, decide, act) and the physics steps up to the next one."""

@@ -22,7 +22,6 @@ per transition; acting uses the learner's acting copy and never waits for an upd
 """
 from __future__ import annotations
 
-import math
 import time
 from pathlib import Path
 
@@ -44,7 +43,7 @@ from rtl_interfaces.msg import CoordinatorStatus, NavStatus, TrackingError  # no
 from sensor_msgs.msg import JointState  # noqa: E402
 from rtl_locomotion.student.checkpoint import CheckpointError, load_checkpoint  # noqa: E402
 from rtl_locomotion.student.config import CONFIG, load_student_config  # noqa: E402
-from rtl_locomotion.student.normalization import Normalization, build_observation, wrap_angle  # noqa: E402
+from rtl_locomotion.student.normalization import Normalization, waypoint_observation  # noqa: E402
 
 QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 
@@ -160,10 +159,7 @@ class StudentNode(Node):
                   + (f"; checkpoint {self.save_to}" if self.save_to else ""), flush=True)
 
     def observation(self, e: np.ndarray) -> np.ndarray:
-        if self._pose is None or self._goal is None:
-            return build_observation(0.0, 0.0, e)
-        dx, dy = self._goal[0] - self._pose[0], self._goal[1] - self._pose[1]
-        return build_observation(math.hypot(dx, dy), float(wrap_angle(math.atan2(dy, dx) - self._pose[2])), e)
+        return waypoint_observation(self._pose, self._goal, e)
 
     def on_error(self, msg: TrackingError) -> None:
         t0 = time.perf_counter()

@@ -42,6 +42,16 @@ def build_observation(d_wp: float, psi_wp: float, e: np.ndarray) -> np.ndarray:
     return o
 
 
+def waypoint_observation(pose: tuple[float, float, float] | None, goal: tuple[float, float] | None,
+                         e: np.ndarray) -> np.ndarray:
+    """``[d_wp, psi_wp, e]`` from the robot's ``pose`` (x, y, yaw; m, rad) and the current waypoint
+    ``goal`` (x, y; m), both in the odom frame; d_wp = psi_wp = 0 while either is unknown."""
+    if pose is None or goal is None:
+        return build_observation(0.0, 0.0, e)
+    dx, dy = goal[0] - pose[0], goal[1] - pose[1]
+    return build_observation(float(np.hypot(dx, dy)), float(wrap_angle(np.arctan2(dy, dx) - pose[2])), e)
+
+
 @dataclass(frozen=True)
 class ObservationNormalizer:
     """``o_n = clip(o / scale, -clip, clip)`` (psi_wp wrapped first)."""

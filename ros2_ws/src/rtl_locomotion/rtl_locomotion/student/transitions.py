@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from rtl_locomotion.student.normalization import build_observation, wrap_angle
+from rtl_locomotion.student.normalization import waypoint_observation
 from rtl_locomotion.student.replay_buffer import SOURCE_STUDENT, SOURCE_TEACHER
 from rtl_locomotion.student.reward import Reward, RewardInputs, motor_power_samples
 
@@ -52,12 +52,7 @@ class TransitionBuilder:
             self.power = float(motor_power_samples(np.asarray(msg.effort, float), np.asarray(msg.velocity, float)))
             return None
         e = np.asarray(msg.e, dtype=float)
-        if self.pose is None or self.goal is None:
-            d, psi = 0.0, 0.0
-        else:
-            dx, dy = self.goal[0] - self.pose[0], self.goal[1] - self.pose[1]
-            d, psi = math.hypot(dx, dy), float(wrap_angle(math.atan2(dy, dx) - self.pose[2]))
-        tick = {"obs": build_observation(d, psi, e), "e": e, "a": accel_to_array(msg.applied_action),
+        tick = {"obs": waypoint_observation(self.pose, self.goal, e), "e": e, "a": accel_to_array(msg.applied_action),
                 "src": SOURCE_STUDENT if msg.mode == "student" else SOURCE_TEACHER, "reached": self.reached,
                 "goal": self.done_nav, "power": self.power, "fell": e[0] + DESIRED_HEIGHT_M < FALL_HEIGHT_M}
         a, self._prev = self._prev, tick
