@@ -161,8 +161,9 @@ def graph_node() -> Iterator[Any]:
 
 
 def settle(node: Any, timeout: float, minimum: float = 0.5, quiet: float = 0.5) -> None:
-    """Spin until discovery has settled: another node is known and the graph (nodes, topics) has
-    not changed for ``quiet`` s (at least ``minimum`` s in all). An empty graph waits ``timeout``."""
+    """Spin until discovery has settled: another visible node is known (hidden ``_`` nodes, e.g. other
+    `rtl` commands, do not count) and the graph (nodes, topics) has not changed for ``quiet`` s (at
+    least ``minimum`` s in all). An empty graph waits ``timeout``."""
     start = time.monotonic()
     own = (node.get_name(), node.get_namespace())
     last: Any = None
@@ -175,7 +176,8 @@ def settle(node: Any, timeout: float, minimum: float = 0.5, quiet: float = 0.5) 
         snap = (nodes, tuple((t, tuple(ts)) for t, ts in sorted(node.get_topic_names_and_types())))
         if snap != last:
             last, changed = snap, now
-        return bool(nodes) and now - start >= minimum and now - changed >= quiet
+        visible = any(not str(name).startswith("_") for name, _ns in nodes)
+        return visible and now - start >= minimum and now - changed >= quiet
 
     node.spin_until(stable, max(timeout, minimum))
 

@@ -9,7 +9,8 @@ from rtl_common.dds import confine
 def run_node(make_node: Callable[[], Any], args: Sequence[str] | None = None) -> int:
     """Confine DDS, init rclpy, spin the node from ``make_node`` until shutdown; return exit code.
 
-    Ctrl-C and SIGTERM end the spin cleanly (exit 0); the node's ``close()`` is called if present.
+    Ctrl-C and SIGTERM end the spin cleanly (exit 0, also when a callback running at that moment fails
+    because the context is gone); the node's ``close()`` is called if present.
     """
     confine()
     import signal
@@ -27,6 +28,11 @@ def run_node(make_node: Callable[[], Any], args: Sequence[str] | None = None) ->
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except Exception:  # noqa: BLE001
+        if rclpy.ok():
+            raise
+        # a callback that was running when Ctrl-C / SIGTERM shut the context down (e.g. publishing on a
+        # publisher that is already invalid): that is the shutdown we asked for, not a failure
     finally:
         if node is not None:
             close = getattr(node, "close", None)
