@@ -1,8 +1,9 @@
 """Coordinator node: arbitrates between the HP-Student and the HA-Teacher every control tick.
 
 Gathers by stamp `/state/error` and `/locomotion/teacher/patch` (required), and the student's
-`/locomotion/student/action` (waited for up to ``student_wait_s`` of wall time, then decided
-without it: missing, stale, non-finite or out-of-set student actions are replaced by the
+`/locomotion/student/action` (waited for up to ``student_wait_s`` of wall time — 0.05 s in realtime,
+1 s in lockstep, parameter ``mode`` — while the student is live, i.e. answered one of the last two
+ticks; then decided without it: missing, stale, non-finite or out-of-set student actions are replaced by the
 teacher's). Publishes `/locomotion/action` (AccelStamped, the applied action) and
 `/locomotion/status` (rtl_interfaces/CoordinatorStatus: mode, reason, e, e'Pe, both candidates,
 patch age, certificate flag, counters). The state machine is :class:`Coordinator` (no ROS).
@@ -51,7 +52,11 @@ class CoordinatorNode(Node):
         cfg_path = self.declare_parameter("config", "").value
         teacher_profile = self.declare_parameter("teacher_config", "").value
         self.period = float(self.declare_parameter("control_period", 0.02).value)
-        self.student_wait_s = float(self.declare_parameter("student_wait_s", 0.05).value)
+        # Wall seconds to wait for a live student's action of this tick: short in realtime (the robot
+        # cannot wait), long in lockstep (the run must not depend on the machine's load). A student
+        # silent for more than two ticks is not waited for at all: it is missing and the teacher acts.
+        lockstep = self.declare_parameter("mode", "realtime").value == "lockstep"
+        self.student_wait_s = float(self.declare_parameter("student_wait_s", 1.0 if lockstep else 0.05).value)
         self.coordinator = Coordinator(load_coordinator_config(cfg_path or None),
                                        load_teacher_config(teacher_profile or None))
         self.gate = TickGate(["error", "teacher"], optional=["student"])
@@ -84,7 +89,8 @@ class CoordinatorNode(Node):
             self._pending = None
             return
         student = self.gate.latest("student")
-        if not force and (student is None or student[0] < t - 1e-4):
+        live = student is not None and student[0] >= t - 2.0 * self.period - 1e-4
+        if not force and live and student[0] < t - 1e-4:
             if self._pending is None or abs(self._pending[0] - t) > 1e-4:
                 self._pending = (t, time.monotonic())
             return  # wait a little for the student's action for this very tick

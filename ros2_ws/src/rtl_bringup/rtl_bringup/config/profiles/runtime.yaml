@@ -39,7 +39,7 @@ nodes:                 # started in this order, stopped in reverse
     module: rtl_locomotion.teacher_node
   - name: coordinator
     module: rtl_locomotion.coordinator_node
-    takes: [log_dir]     # its own arbitration log: <output_dir>/<stamp>-coordinator/
+    takes: [log_dir, mode]   # its own arbitration log: <output_dir>/<stamp>-coordinator/; lockstep: wait for the student
   - name: student
     module: rtl_locomotion.student_node
     params:
