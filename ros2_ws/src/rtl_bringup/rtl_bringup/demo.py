@@ -84,7 +84,7 @@ def summarize(rec: Recorder, world_name: str, seed: int, out: Path) -> dict[str,
     _plots(out, t, v_world, rpy, height, rec, world)
     row = metrics.row()
     row.update(teacher_activations=int(activations), teacher_share=share,
-               controller="coordinator" if rec.status else "model acceleration (no student/teacher yet)")
+               controller="coordinator (student + teacher)" if rec.status else "model acceleration (no student/teacher)")
     return row
 
 
@@ -155,7 +155,7 @@ def _plots(out: Path, t: np.ndarray, v_world: np.ndarray, rpy: np.ndarray, heigh
     plt.close(fig)
 
 
-def run_demo(profile: str = "default", world: str = "wild", seed: int = 0, max_seconds: float = 120.0) -> int:
+def run_demo(profile: str = "runtime", world: str = "wild", seed: int = 0, max_seconds: float = 120.0) -> int:
     import re
 
     os.environ.setdefault("ROS_DOMAIN_ID", str(random.Random(os.getpid()).randint(1, 100)))
@@ -211,9 +211,9 @@ def run_demo(profile: str = "default", world: str = "wild", seed: int = 0, max_s
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="rtl demo", description=__doc__.splitlines()[0])
-    parser.add_argument("--profile", default="default",
-                        help="launch profile (default: default, the model acceleration; runtime: teacher, "
-                             "coordinator and the learning student)")
+    parser.add_argument("--profile", default="runtime",
+                        help="launch profile (default: runtime = teacher, coordinator and the learning student; "
+                             "default: the model acceleration alone)")
     parser.add_argument("--world", default="wild", help="world name or YAML path (default: wild)")
     parser.add_argument("--seed", type=int, default=0, help="world seed (default: 0)")
     parser.add_argument("--max-seconds", type=float, default=120.0, help="sim seconds at most (default: 120)")
