@@ -30,7 +30,7 @@ from rtl_common.tracking import desired_state, tracking_error
 from rtl_locomotion.coordinator import Coordinator, Decision, load_coordinator_config
 from rtl_locomotion.leg_controller import LegController
 from rtl_locomotion.locomotion_config import load_locomotion_config
-from rtl_locomotion.state import RobotState
+from rtl_locomotion.state import RobotState, quat_to_rpy
 from rtl_locomotion.student.normalization import waypoint_observation
 from rtl_locomotion.student.reward import motor_power_samples
 from rtl_locomotion.teacher import Teacher
@@ -166,7 +166,6 @@ class FastLoop:
             self.teacher = Teacher(tcfg)
             self.coordinator = Coordinator(load_coordinator_config(o.coordinator_config), tcfg)
         self.student = student
-        self.on_transition: Callable[[TickRecord, TickRecord, dict[str, Any]], None] | None = None
         self.reset()
 
     # -- episode ---------------------------------------------------------------------------
@@ -187,11 +186,9 @@ class FastLoop:
         self._last_plan = -math.inf
         self._goal: tuple[float, float] | None = None
         self._nav_done = False
-        self._rates = self.sim.cfg.rates
-        self._n_imu = max(1, int(round(1.0 / (self._rates.imu_hz * self.sim.dt))))
+        self._n_imu = max(1, int(round(1.0 / (self.sim.cfg.rates.imu_hz * self.sim.dt))))
         self._camera_every = (max(1, int(round(1.0 / (self.sim.cfg.camera.rate_hz * self.sim.dt))))
                               if self.opts.navigation else 0)
-        self._imu_due = 0
 
     def close(self) -> None:
         if self.teacher is not None:
@@ -202,8 +199,6 @@ class FastLoop:
         if self.opts.state_source == "ground_truth":
             return RobotState.from_ground_truth(self.sim.ground_truth())
         est = self.estimator.estimate()
-        from rtl_locomotion.state import quat_to_rpy
-
         return RobotState(stamp=self.sim.time, position=np.asarray(est.position, float).copy(),
                           height=float(est.position[2]), quat_wxyz=np.asarray(est.quat_wxyz, float).copy(),
                           rpy=quat_to_rpy(est.quat_wxyz), v_world=np.asarray(est.v_world, float).copy(),
@@ -294,8 +289,9 @@ class FastLoop:
         limit = self.opts.max_time_s if max_time_s is None else max_time_s
         w0 = time.perf_counter()
         hits: set[str] = set()
+        fell = self.sim.fallen()
         while True:
-            if self.sim.fallen():
+            if fell:
                 res.fell, res.fall_time, res.stop_reason = True, self.sim.time, "fall"
                 break
             if self.opts.navigation and self.opts.stop_when_done and self._nav_done:
@@ -316,8 +312,8 @@ class FastLoop:
                 res.patches += 1
             if keep_records:
                 res.records.append(rec)
+            fell = self.sim.fallen()
             if on_tick is not None:
-                fell = self.sim.fallen()
                 goal = bool(self.opts.navigation and self._nav_done)
                 last = fell or (goal and self.opts.stop_when_done) or self.sim.time >= limit - 1e-9
                 prog = getattr(self, "progress", None)

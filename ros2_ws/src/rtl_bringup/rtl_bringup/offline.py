@@ -44,13 +44,11 @@ class BagTransitions:
         return len(self.reward)
 
 
-def _stamp(msg: Any) -> float:
-    return msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
-
-
 def transitions_from_bag(bag: str | Path, reward: Reward) -> BagTransitions:
     """Rebuild the learning transitions of a recorded run (see the module docstring); BagError if unusable."""
     from rclpy.serialization import deserialize_message
+
+    from rtl_common.ros_convert import seconds_of
 
     classes: dict[str, Any] = {}
     events: list[tuple[float, int, str, Any]] = []
@@ -58,7 +56,7 @@ def transitions_from_bag(bag: str | Path, reward: Reward) -> BagTransitions:
     for topic, type_name, data, _t in iter_messages(bag, topics=TOPICS):
         cls = classes.setdefault(type_name, message_class(type_name))
         msg = deserialize_message(data, cls)
-        events.append((_stamp(msg), order[topic], topic, msg))
+        events.append((seconds_of(msg.header.stamp), order[topic], topic, msg))
     if not any(e[2] == "/locomotion/status" for e in events):
         raise BagError(f"{bag}: no /locomotion/status messages (record a run with the coordinator: "
                        "rtl launch runtime)")

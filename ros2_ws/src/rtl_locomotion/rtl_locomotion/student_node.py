@@ -22,7 +22,6 @@ per transition; acting uses the learner's acting copy and never waits for an upd
 """
 from __future__ import annotations
 
-import time
 from pathlib import Path
 
 from rtl_common.dds import confine
@@ -36,9 +35,8 @@ from rclpy.node import Node  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 
 from rtl_common.config import ConfigError  # noqa: E402
-from rtl_common.geometry import quat_to_rpy  # noqa: E402
 from rtl_common.ros import run_node  # noqa: E402
-from rtl_common.ros_convert import array_to_accel, odom_arrays  # noqa: E402
+from rtl_common.ros_convert import array_to_accel  # noqa: E402
 from rtl_interfaces.msg import CoordinatorStatus, NavStatus, TrackingError  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from rtl_locomotion.student.checkpoint import CheckpointError, load_checkpoint  # noqa: E402
@@ -89,7 +87,6 @@ class StudentNode(Node):
         from rtl_locomotion.student.reward import Reward
         from rtl_locomotion.student.transitions import TransitionBuilder
 
-        self.agent = agent
         self.learn = bool(self.declare_parameter("learn", False).value)
         self.explore = bool(self.declare_parameter("explore", self.learn).value)
         log_dir = str(self.declare_parameter("log_dir", "").value)
@@ -105,9 +102,6 @@ class StudentNode(Node):
             self.create_subscription(JointState, "/joint_states", self.on_joints, QOS)
             if self.save_to:
                 self.create_timer(float(self.declare_parameter("save_every_s", 30.0).value), self.save)
-        self._pose: tuple[float, float, float] | None = None
-        self._goal: tuple[float, float] | None = None
-        self.inference_s: list[float] = []
         self.pub = self.create_publisher(AccelStamped, "/locomotion/student/action", QOS)
         self.create_subscription(TrackingError, "/state/error", self.on_error, QOS)
         self.create_subscription(Odometry, "/state/odom", self.on_odom, QOS)
@@ -116,15 +110,10 @@ class StudentNode(Node):
                                f"{', exploring' if self.explore else ''}")
 
     def on_odom(self, msg: Odometry) -> None:
-        pos, quat, _, _ = odom_arrays(msg)
-        self._pose = (float(pos[0]), float(pos[1]), float(quat_to_rpy(quat)[2]))
-        if self.learn:
-            self.builder.feed("/state/odom", msg)
+        self.builder.feed("/state/odom", msg)      # the builder holds the pose the observation uses
 
     def on_status(self, msg: NavStatus) -> None:
-        self._goal = None if msg.done else (float(msg.goal_x), float(msg.goal_y))
-        if self.learn:
-            self.builder.feed("/nav/status", msg)
+        self.builder.feed("/nav/status", msg)      # ... and the current waypoint
 
     def on_joints(self, msg: JointState) -> None:
         self.builder.feed("/joint_states", msg)
@@ -159,10 +148,9 @@ class StudentNode(Node):
                   + (f"; checkpoint {self.save_to}" if self.save_to else ""), flush=True)
 
     def observation(self, e: np.ndarray) -> np.ndarray:
-        return waypoint_observation(self._pose, self._goal, e)
+        return waypoint_observation(self.builder.pose, self.builder.goal, e)
 
     def on_error(self, msg: TrackingError) -> None:
-        t0 = time.perf_counter()
         e = np.asarray(msg.e, dtype=float)
         if e.shape != (10,) or not np.all(np.isfinite(e)):
             return                       # nothing sensible to say: the coordinator replaces a missing action
@@ -172,9 +160,6 @@ class StudentNode(Node):
         out.header.stamp = msg.header.stamp
         out.header.frame_id = "base_link"
         self.pub.publish(out)
-        self.inference_s.append(time.perf_counter() - t0)
-        if len(self.inference_s) > 5000:
-            del self.inference_s[:2500]
 
 
 def main(args: list[str] | None = None) -> int:
