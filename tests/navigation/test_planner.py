@@ -12,8 +12,9 @@ import pytest
 from rtl_navigation.bev_map import grid_from_mask
 from rtl_navigation.costmap import CostMapBuilder
 from rtl_navigation.nav_config import PlannerConfig, WaypointConfig, load_navigation_config
+from rtl_common.tracking import RateLimiter, ramped
 from rtl_navigation.navigator import Navigator
-from rtl_navigation.planner import RateLimiter, SplinePlanner
+from rtl_navigation.planner import SplinePlanner
 from rtl_navigation.waypoints import WaypointManager
 from rtl_navigation.world_raster import rasterise
 from rtl_sim_bridge.world import generate_world, load_world_config
@@ -48,7 +49,7 @@ def test_candidates_are_250_splines_with_metric_step_sizes():
 def test_goal_ahead_left_right_and_limits():
     builder = CostMapBuilder()
     grid = _free_grid()
-    cfg = PlannerConfig(wz_rate_limit=100.0)
+    cfg = PlannerConfig(wz_rate_limit=100.0, vx_rate_limit=100.0)
     ahead = SplinePlanner(cfg).plan(builder.build(grid, (5.0, 0.0)), (0.0, 0.0, 0.0), 0.0)
     assert ahead.status == "ok" and ahead.vx == pytest.approx(0.4) and abs(ahead.wz) < 0.05
     assert ahead.path.shape == (cfg.path_points, 3)
@@ -71,6 +72,23 @@ def test_wz_is_rate_limited():
     assert wz == pytest.approx([0.2, 0.4, 0.6, 0.7, 0.7, 0.7])            # gets 1 rad/s^2 * 0.2 s per plan
     lim = RateLimiter(1.0, 0.5)
     assert lim.step(-0.7, 0.1) == pytest.approx(0.4)
+
+
+def test_vx_starts_and_brakes_at_its_rate_limit_but_stops_at_once_when_blocked():
+    cm = CostMapBuilder().build(_free_grid(), (5.0, 0.0))
+    planner = SplinePlanner(PlannerConfig(vx=0.4, vx_rate_limit=0.5))
+    vx = [planner.plan(cm, (0.0, 0.0, 0.0), 0.2 * k).vx for k in range(6)]
+    assert vx == pytest.approx([0.1, 0.2, 0.3, 0.4, 0.4, 0.4])            # 0.5 m/s^2 * 0.2 s per plan
+    braking = [planner.stop(1.2 + 0.2 * k, "done", "all waypoints").vx for k in range(5)]
+    assert braking == pytest.approx([0.3, 0.2, 0.1, 0.0, 0.0])
+    planner.plan(cm, (0.0, 0.0, 0.0), 2.4)
+    assert planner.stop(2.6, "blocked", "rock").vx == 0.0                 # an obstacle: no braking distance
+    assert planner.plan(cm, (0.0, 0.0, 0.0), 2.8).vx == pytest.approx(0.1)  # and it starts again from 0
+
+
+def test_fixed_reference_ramps_from_standstill():
+    assert [ramped(0.4, t, 1.0) for t in (0.0, 0.25, 1.0, 5.0)] == pytest.approx([0.0, 0.1, 0.4, 0.4])
+    assert ramped(0.4, 0.0, 0.0) == 0.4
 
 
 def test_blocked_all_round_stops():
@@ -112,13 +130,15 @@ def test_unreachable_waypoint_skip_policy():
 
 
 def test_navigator_after_the_last_waypoint_the_reference_is_zero():
-    cfg = load_navigation_config(overrides={"waypoints": {"waypoints": [[1.0, 0.0]]}})
+    cfg = load_navigation_config(overrides={"waypoints": {"waypoints": [[1.0, 0.0]]},
+                                            "planner": {"vx_rate_limit": 2.0}})
     nav = Navigator(cfg)
     grid = _free_grid()
     first = nav.step(0.0, (0.0, 0.0, 0.0), grid)
     assert first.status == "ok" and first.plan.vx == pytest.approx(0.4)
     done = nav.step(0.2, (0.8, 0.0, 0.0), grid)
-    assert done.status == "done" and done.plan.vx == 0.0 and done.plan.wz == 0.0 and done.progress.done
+    assert done.status == "done" and done.plan.wz == 0.0 and done.progress.done
+    assert done.plan.vx == pytest.approx(0.0)                            # braked at 2 m/s^2 within 0.2 s
 
 
 def test_navigator_unreachable_goal_stops_and_reports():

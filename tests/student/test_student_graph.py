@@ -1,6 +1,7 @@
 """The HP-Student node over DDS: one action per tick, stamped like the error, from its checkpoint."""
 from __future__ import annotations
 
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
@@ -11,6 +12,8 @@ from ros_graph import nodes, probe
 from rtl_bringup.runtime_learning import LearningStudent
 from rtl_common.ros_convert import accel_to_array, seconds_of
 from rtl_interfaces.msg import CoordinatorStatus, TrackingError
+from rtl_locomotion.coordinator import (BAD_STUDENT_REASONS, R_EARLY, R_HANDBACK, R_REPATCH, R_WINDOW,
+                                        TRIGGER_REASONS)
 from rtl_locomotion.student.config import load_student_config
 
 
@@ -35,21 +38,25 @@ def test_student_node_acts_every_tick_and_keeps_the_robot_walking(tmp_path: Path
                             and p.count_publishers("/joint_commands") >= 1, 60.0, procs), "graph did not come up"
         pause.call_async(SetBool.Request(data=False))
         status = p.msgs["/locomotion/status"]
-        assert p.spin_until(lambda: status and seconds_of(status[-1].header.stamp) >= 4.0, 120.0, procs)
+        assert p.spin_until(lambda: status and seconds_of(status[-1].header.stamp) >= 6.0, 120.0, procs)
         errors = {seconds_of(m.header.stamp): np.asarray(m.s) for m in p.msgs["/state/error"]}
         actions = {seconds_of(m.header.stamp): accel_to_array(m.accel) for m in p.msgs["/locomotion/student/action"]}
         statuses = list(status)
-    ticks = [t for t in errors if 0.5 <= t <= 4.0]
-    assert len(ticks) > 150
+    ticks = [t for t in errors if 0.5 <= t <= 6.0]
+    assert len(ticks) > 250
     assert all(t in actions for t in ticks), "every error is answered, stamped with its tick"
     a = np.array([actions[t] for t in ticks])
     assert np.all(np.abs(a[:, :3]) <= 10.0) and np.all(np.abs(a[:, 3:]) <= 20.0)
-    late = [m for m in statuses if seconds_of(m.header.stamp) >= 1.0]
-    student_share = np.mean([m.mode == "student" for m in late])
-    from collections import Counter
+    late = [m for m in statuses if 1.0 <= seconds_of(m.header.stamp) <= 6.0]
     reasons = Counter(m.reason for m in late)
-    # in charge except in teacher windows and when its action came later than the coordinator's
-    # wall-clock wait (student_wait_s) on a loaded machine
-    assert student_share > 0.6, f"the physics-prior student should be in charge (got {student_share:.0%}: {reasons})"
+    # The coordinator never had to replace this student's action (late, missing, out of A) ...
+    assert not set(reasons) & set(BAD_STUDENT_REASONS), reasons
+    assert late[-1].rejected_student_actions == late[0].rejected_student_actions
+    # ... so outside teacher windows it is the student that acts. The start (the stand pose
+    # dropping to the trot, one foot in contact) is a transient the teacher may catch: a window
+    # of tau = 43 ticks, perhaps a re-patch, is allowed; most of the 5 s the student is in charge.
+    windows = {R_WINDOW, R_REPATCH, R_HANDBACK, R_EARLY, *TRIGGER_REASONS}
+    assert all(m.mode == "student" for m in late if m.reason not in windows), reasons
+    assert np.mean([m.mode == "student" for m in late]) > 0.5, reasons
     heights = np.array([errors[t][0] for t in ticks])
     assert heights.min() > 0.2, "no fall"

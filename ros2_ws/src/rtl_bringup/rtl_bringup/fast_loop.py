@@ -26,7 +26,7 @@ from typing import Any, Callable, Protocol
 
 import numpy as np
 
-from rtl_common.tracking import desired_state, tracking_error
+from rtl_common.tracking import desired_state, ramped, tracking_error
 from rtl_locomotion.coordinator import Coordinator, Decision, load_coordinator_config
 from rtl_locomotion.leg_controller import LegController
 from rtl_locomotion.locomotion_config import load_locomotion_config
@@ -64,6 +64,7 @@ class LoopOptions:
     navigation: bool = True             # plan on the camera cloud; False: constant (vx_ref, wz_ref)
     vx_ref: float = 0.4                 # m/s, the reference without navigation (and before the first plan)
     wz_ref: float = 0.0                 # rad/s
+    vx_ramp_s: float = 1.0              # s, vx_ref ramps in from 0 over this sim time (the nodes' default_vx_ramp_s)
     teacher: bool = True                # False: no teacher and no coordinator (the student acts alone)
     teacher_profile: str | None = None  # teacher YAML profile name or path (None: default)
     teacher_overrides: dict | None = None
@@ -237,6 +238,8 @@ class FastLoop:
             self.estimator.correct(t, q, dq, contacts)
         state = self._state()
         s = state.s
+        if self._last_plan == -math.inf:     # no plan yet: the nodes' ramped default reference
+            self._e_ref = self._ref = (ramped(self.opts.vx_ref, t, self.opts.vx_ramp_s), self.opts.wz_ref)
         e = tracking_error(s, desired_state(self._e_ref[0], self._e_ref[1], self.loc_cfg.desired.height))
         self._navigate(t, state)
         vx, wz = self._ref

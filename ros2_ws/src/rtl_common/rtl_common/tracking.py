@@ -40,3 +40,30 @@ def tracking_error(s: np.ndarray, s_d: np.ndarray) -> np.ndarray:
     e = np.asarray(s, dtype=float) - np.asarray(s_d, dtype=float)
     e[I_YAW] = 0.0
     return e
+
+
+class RateLimiter:
+    """``value`` follows a target with ``|d value / dt| <= rate`` (units per second)."""
+
+    def __init__(self, rate: float, value: float = 0.0) -> None:
+        self.rate = float(rate)
+        self.value = float(value)
+
+    def step(self, target: float, dt: float) -> float:
+        dv = self.rate * max(float(dt), 0.0)
+        self.value += min(max(float(target) - self.value, -dv), dv)
+        return self.value
+
+    def reset(self, value: float = 0.0) -> None:
+        self.value = float(value)
+
+
+def ramped(value: float, t: float, ramp_s: float) -> float:
+    """``value`` scaled linearly from 0 at sim time 0 to 1 at ``ramp_s`` s (``ramp_s <= 0``: no ramp).
+
+    The fixed reference used without navigation starts from standstill this way, so that the
+    start itself (e_vx = -vx_ref, the edge of the safety set at 0.4 m/s) does not trigger the teacher.
+    """
+    if ramp_s <= 0.0:
+        return float(value)
+    return float(value) * min(max(float(t) / ramp_s, 0.0), 1.0)

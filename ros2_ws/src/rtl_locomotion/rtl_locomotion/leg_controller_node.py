@@ -4,7 +4,8 @@ Each control tick it gathers, by stamp, `/joint_states`, `/foot_contacts` and th
 (``state_topic``: `/state/odom` from the estimator by default; `/sim/ground_truth/odom` only as
 a privileged stand-in before the estimator runs), plus the action on `/locomotion/action`
 (``action_source: topic``) or the model acceleration (``action_source: model``), and the velocity
-reference on `/nav/reference` (``default_vx``/``default_wz`` until one arrives). It publishes
+reference on `/nav/reference` (``default_vx``/``default_wz`` until one arrives; ``default_vx`` ramps in
+over the first ``default_vx_ramp_s`` s of sim time). It publishes
 `/joint_commands` stamped with the tick, `/locomotion/achieved_action` (what the stance QP could
 realise), `/locomotion/model_action`, and `/locomotion/leg_controller/diagnostics`.
 
@@ -36,6 +37,7 @@ from rtl_common.config import ConfigError  # noqa: E402
 from rtl_common.ros import run_node  # noqa: E402
 from rtl_common.ros_convert import accel_stamped, accel_to_array, odom_arrays, seconds_of, stamp_of  # noqa: E402
 from rtl_common.sync import TickGate  # noqa: E402
+from rtl_common.tracking import ramped  # noqa: E402
 from rtl_interfaces.msg import FootContacts, JointCommands  # noqa: E402
 from rtl_locomotion.joint_hold import hold_targets, load_joint_hold_config  # noqa: E402
 from rtl_locomotion.leg_controller import LegController  # noqa: E402
@@ -64,6 +66,7 @@ class LegControllerNode(Node):
             raise ConfigError("parameter 'action_source'", "<value>", "must be 'model' or 'topic'")
         self.vx_ref = float(self.declare_parameter("default_vx", 0.4).value)
         self.wz_ref = float(self.declare_parameter("default_wz", 0.0).value)
+        self.vx_ramp_s = float(self.declare_parameter("default_vx_ramp_s", 1.0).value)
         # Wall seconds to wait for the tick's action/reference before going on without them: short
         # in realtime (the motors must get a command every tick), long in lockstep (determinism).
         lockstep = self.declare_parameter("mode", "realtime").value == "lockstep"
@@ -159,7 +162,7 @@ class LegControllerNode(Node):
         contacts: FootContacts = inputs["contacts"]
         state = state_from_odom(inputs["state"])
         ref = inputs.get("reference")
-        vx, wz = (ref.twist.linear.x, ref.twist.angular.z) if ref is not None else (self.vx_ref, self.wz_ref)
+        vx, wz = (ref.twist.linear.x, ref.twist.angular.z) if ref is not None else (ramped(self.vx_ref, t, self.vx_ramp_s), self.wz_ref)
         index = {name: i for i, name in enumerate(joints.name)}
         order = [index[n] for n in JOINT_NAMES]
         q = np.asarray(joints.position)[order]

@@ -69,6 +69,8 @@ class PlannerConfig:
     end_direction_span: float = spec(0.2, ge=0.0, le=3.14, doc="end tangent relative to the bearing, rad")
     n_end_directions: int = spec(5, ge=1, le=51)
     vx: float = spec(0.4, ge=0.0, le=2.0, doc="forward speed reference, m/s")
+    vx_rate_limit: float = spec(0.5, gt=0.0, le=100.0,
+                                doc="max |d vx / dt| when starting and when braking at the goal, m/s^2")
     horizon_s: float = spec(1.5, gt=0.0, le=20.0, doc="cost summed over this much travel at vx, s")
     sample_spacing: float = spec(0.05, gt=0.0, le=1.0, doc="arc length between cost samples, m")
     terminal_weight: float = spec(1.0, ge=0.0, le=1000.0, doc="weight of the cost at the horizon's end")

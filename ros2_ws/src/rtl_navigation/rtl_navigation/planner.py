@@ -14,12 +14,13 @@ candidate touching a blocked cell is discarded (when the robot itself stands in 
 e.g. inside the inflation of an obstacle, only candidates that end blocked are discarded, so it
 can get out).
 
-Output: ``vx`` (m/s) and ``wz = vx * dtheta / s1`` from the best candidate's first segment (its
+Output: ``vx`` (m/s, the configured speed reached at ``vx_rate_limit`` m/s^2 from standstill:
+a step of 0.4 m/s is the edge of the teacher's safety set) and ``wz = vx * dtheta / s1`` from the best candidate's first segment (its
 heading change over the first ``wz_lookahead`` metres), clipped to ``+-wz_max`` and rate-limited
 to ``wz_rate_limit`` rad/s^2 (turning steps make the walking robot fall), plus the chosen spline
 as poses ``(x, y, yaw)`` for ``nav_msgs/Path``.
 
-Stop (vx = 0, wz ramped to 0 by the rate limit) with a status the node logs: ``blocked`` (every
+Stop (vx = 0 at once, or braking at ``vx_rate_limit`` for ``done``; wz ramped to 0 by the rate limit) with a status the node logs: ``blocked`` (every
 candidate hits an obstacle), and, via :meth:`SplinePlanner.stop`, whatever the caller decides
 (``done``, ``unreachable`` ...).
 """
@@ -30,24 +31,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from rtl_common.tracking import RateLimiter
 from rtl_navigation.costmap import CostMapResult
 from rtl_navigation.nav_config import PlannerConfig
-
-
-class RateLimiter:
-    """``value`` follows a target with ``|d value / dt| <= rate``."""
-
-    def __init__(self, rate: float, value: float = 0.0) -> None:
-        self.rate = float(rate)
-        self.value = float(value)
-
-    def step(self, target: float, dt: float) -> float:
-        dv = self.rate * max(float(dt), 0.0)
-        self.value += min(max(float(target) - self.value, -dv), dv)
-        return self.value
-
-    def reset(self, value: float = 0.0) -> None:
-        self.value = float(value)
 
 
 @dataclass
@@ -91,6 +77,7 @@ class SplinePlanner:
     def __init__(self, cfg: PlannerConfig | None = None) -> None:
         self.cfg = cfg if cfg is not None else PlannerConfig()
         self.limiter = RateLimiter(self.cfg.wz_rate_limit)
+        self.vx_limiter = RateLimiter(self.cfg.vx_rate_limit)
         self.last_stamp: float | None = None
         self._build()
 
@@ -142,10 +129,16 @@ class SplinePlanner:
 
     def stop(self, stamp: float, status: str, reason: str,
              pose: tuple[float, float, float] | None = None) -> PlanResult:
-        """vx = 0 at once; wz ramps to 0 at the rate limit."""
-        wz = self.limiter.step(0.0, self._dt(stamp))
+        """Stop: ``done`` brakes at ``vx_rate_limit``, any other status sets vx = 0 at once; wz ramps to 0."""
+        dt = self._dt(stamp)
+        wz = self.limiter.step(0.0, dt)
+        if status == "done":
+            vx = self.vx_limiter.step(0.0, dt)
+        else:
+            vx = 0.0
+            self.vx_limiter.reset(0.0)
         path = np.array([pose], dtype=float) if pose is not None else np.zeros((0, 3))
-        return PlanResult(stamp, 0.0, wz, 0.0, path, status, reason)
+        return PlanResult(stamp, vx, wz, 0.0, path, status, reason)
 
     def plan(self, costmap: CostMapResult, pose: tuple[float, float, float], stamp: float) -> PlanResult:
         """Best candidate from ``pose`` = (x m, y m, yaw rad) in ``odom`` at ``stamp`` (s)."""
@@ -168,8 +161,10 @@ class SplinePlanner:
                              (x, y, yaw))
         total = np.where(discard, np.inf, total)
         best = int(np.argmin(total))
+        dt = self._dt(stamp)
+        vx = self.vx_limiter.step(c.vx, dt)
         wz_target = float(np.clip(c.vx * self.turn_rate[best], -c.wz_max, c.wz_max))
-        wz = self.limiter.step(wz_target, self._dt(stamp))
+        wz = self.limiter.step(wz_target, dt)
         idx = np.linspace(0, self.DENSE - 1, c.path_points).round().astype(int)
         px, py = self.dense_xy[best, idx, 0], self.dense_xy[best, idx, 1]
         path = np.stack([x + cy * px - sy * py, y + sy * px + cy * py, yaw + self.dense_yaw[best, idx]], axis=1)
@@ -177,4 +172,4 @@ class SplinePlanner:
         L, b, e = (float(v) for v in self.params[best])
         reason = (f"best of {n_clear}/{len(total)}: step {L:.2f} m, bearing {b:+.2f}, end {e:+.2f} rad, "
                   f"cost {total[best]:.2f}" + ("; robot inside an inflated obstacle" if start_blocked else ""))
-        return PlanResult(stamp, c.vx, wz, wz_target, path, status, reason, (L, b, e), float(total[best]), n_clear)
+        return PlanResult(stamp, vx, wz, wz_target, path, status, reason, (L, b, e), float(total[best]), n_clear)

@@ -4,7 +4,9 @@ Subscribes `/imu` (prediction), `/joint_states` + `/foot_contacts` (gathered by 
 correction), `/nav/reference` (the desired state), `/camera/points`. Publishes, once per joint
 state (the control rate) and stamped like it, `/state/odom` (nav_msgs/Odometry in `odom`;
 x, y integrated, **z = estimated height above the ground** under the robot; twist in `base_link`)
-and `/state/error` (rtl_interfaces/TrackingError: s, s_d, e = s - s_d); and per cloud
+and `/state/error` (rtl_interfaces/TrackingError: s, s_d, e = s - s_d; without a reference the
+desired vx is ``default_vx``, ramped in over the first ``default_vx_ramp_s`` s of sim time, exactly
+as the leg controller does); and per cloud
 `/sensing/points_world` (frame `odom`, cropped and voxel-downsampled).
 """
 from __future__ import annotations
@@ -27,6 +29,7 @@ from rtl_common.config import ConfigError  # noqa: E402
 from rtl_common.ros import run_node  # noqa: E402
 from rtl_common.ros_convert import cloud_to_points, odometry, points_to_cloud, seconds_of, stamp_of  # noqa: E402
 from rtl_common.sync import TickGate  # noqa: E402
+from rtl_common.tracking import ramped  # noqa: E402
 from rtl_interfaces.msg import FootContacts, TrackingError  # noqa: E402
 from rtl_sensing.cloud import CloudProcessor, load_cloud_config  # noqa: E402
 from rtl_sensing.estimator import StateEstimator, load_estimator_config  # noqa: E402
@@ -42,6 +45,7 @@ class SensingNode(Node):
         cloud_path = self.declare_parameter("cloud_config", "").value
         self.vx_ref = float(self.declare_parameter("default_vx", 0.4).value)
         self.wz_ref = float(self.declare_parameter("default_wz", 0.0).value)
+        self.vx_ramp_s = float(self.declare_parameter("default_vx_ramp_s", 1.0).value)
         self.estimator = StateEstimator(load_estimator_config(est_path or None))
         self.cloud = CloudProcessor(load_cloud_config(cloud_path or None))
         self.gate = TickGate(["joints", "contacts"], optional=["reference"])
@@ -90,7 +94,7 @@ class SensingNode(Node):
             self._log_throttled(f"leg correction skipped: {self.estimator.last_reason}")
         est = self.estimator.estimate()
         ref = inputs.get("reference")
-        vx, wz = (ref.twist.linear.x, ref.twist.angular.z) if ref is not None else (self.vx_ref, self.wz_ref)
+        vx, wz = (ref.twist.linear.x, ref.twist.angular.z) if ref is not None else (ramped(self.vx_ref, t, self.vx_ramp_s), self.wz_ref)
         e, s_d = est.error(vx, wz)
         odom = odometry(t, est.position, est.quat_wxyz, est.v_world, est.w_body)
         cov = np.zeros((6, 6))

@@ -34,6 +34,8 @@ planner:                      # candidate splines (planner.py, REFERENCE.md §6)
   end_direction_span: 0.2     # rad, end tangent relative to the bearing
   n_end_directions: 5
   vx: 0.4                     # m/s, forward speed reference
+  vx_rate_limit: 0.5          # m/s^2, |d vx/dt| at the start and when braking at the last waypoint
+                              # (a step of 0.4 m/s is the edge of the teacher's safety set)
   horizon_s: 1.5              # s, cost summed over vx * horizon_s of arc length
   sample_spacing: 0.05        # m, arc length between cost samples
   terminal_weight: 1.0        # weight of the cost at the horizon's end
