@@ -26,6 +26,7 @@ from typing import Any, Callable, Protocol
 
 import numpy as np
 
+from rtl_common.sync import wire_time
 from rtl_common.tracking import desired_state, ramped, tracking_error
 from rtl_locomotion.coordinator import Coordinator, Decision, load_coordinator_config
 from rtl_locomotion.leg_controller import LegController
@@ -231,7 +232,7 @@ class FastLoop:
     def step(self) -> TickRecord:
         """One control tick (sense, plan, decide, act) and the physics steps up to the next one."""
         sim, k = self.sim, self.tick
-        t = sim.time
+        t = wire_time(sim.time)              # the tick's time as the nodes read it from its stamps
         q, dq, _ = sim.joint_state()
         contacts, _ = sim.foot_contacts()
         if self.opts.state_source == "estimator":
@@ -273,7 +274,7 @@ class FastLoop:
             sim.step(1)
             if self.opts.state_source == "estimator" and sim.physics_steps % self._n_imu == 0:
                 imu = sim.imu()
-                self.estimator.predict(imu.stamp, imu.quat_wxyz, imu.gyro, imu.acc)
+                self.estimator.predict(wire_time(imu.stamp), imu.quat_wxyz, imu.gyro, imu.acc)
             _, qd, tau = sim.joint_state()
             p += float(motor_power_samples(tau, qd))
         return p / n

@@ -19,6 +19,7 @@ def stamp_of(t: float) -> Time:
 
 
 def seconds_of(stamp: Time) -> float:
+    """Seconds of a ROS time (``rtl_common.sync.wire_time`` gives the same without ROS)."""
     return stamp.sec + stamp.nanosec * 1e-9
 
 

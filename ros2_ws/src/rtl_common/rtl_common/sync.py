@@ -50,3 +50,11 @@ class TickGate:
         """Sim seconds since the latest ``name`` message (inf if none)."""
         entry = self._latest.get(name)
         return float("inf") if entry is None else now - entry[0]
+
+
+def wire_time(t: float) -> float:
+    """``t`` (s) as a node reads it back from a message stamp: rounded to the nanosecond, then
+    ``sec + nanosec * 1e-9`` (what ``ros_convert.stamp_of`` / ``seconds_of`` do). The fast loop
+    uses it so that its components see the very times the nodes see."""
+    sec, nanosec = divmod(int(round(t * 1e9)), 1_000_000_000)
+    return sec + nanosec * 1e-9

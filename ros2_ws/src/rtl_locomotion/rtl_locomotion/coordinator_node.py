@@ -3,7 +3,7 @@
 Gathers by stamp `/state/error` and `/locomotion/teacher/patch` (required), and the student's
 `/locomotion/student/action` (waited for up to ``student_wait_s`` of wall time — 0.05 s in realtime,
 1 s in lockstep, parameter ``mode`` — while the student is live, i.e. answered one of the last two
-ticks; then decided without it: missing, stale, non-finite or out-of-set student actions are replaced by the
+ticks, or has not answered yet and the run is in its first two ticks; then decided without it: missing, stale, non-finite or out-of-set student actions are replaced by the
 teacher's). Publishes `/locomotion/action` (AccelStamped, the applied action) and
 `/locomotion/status` (rtl_interfaces/CoordinatorStatus: mode, reason, e, e'Pe, both candidates,
 patch age, certificate flag, counters). The state machine is :class:`Coordinator` (no ROS).
@@ -61,6 +61,7 @@ class CoordinatorNode(Node):
                                        load_teacher_config(teacher_profile or None))
         self.gate = TickGate(["error", "teacher"], optional=["student"])
         self._pending: tuple[float, float] | None = None  # (tick time, wall time it became ready)
+        self._first_t: float | None = None  # the first tick this node decided on (sim s)
         self._last_mode = ""
         self.pub_action = self.create_publisher(AccelStamped, "/locomotion/action", QOS)
         self.pub_status = self.create_publisher(CoordinatorStatus, "/locomotion/status", QOS)
@@ -89,8 +90,13 @@ class CoordinatorNode(Node):
             self._pending = None
             return
         student = self.gate.latest("student")
-        live = student is not None and student[0] >= t - 2.0 * self.period - 1e-4
-        if not force and live and student[0] < t - 1e-4:
+        if self._first_t is None:
+            self._first_t = t
+        # live: answered one of the last two ticks; before any answer, the first two ticks count
+        # as live too (a student that is up gets its first tick, one that is not costs two waits)
+        last = student[0] if student is not None else self._first_t - self.period
+        live = last >= t - 2.0 * self.period - 1e-4
+        if not force and live and last < t - 1e-4:
             if self._pending is None or abs(self._pending[0] - t) > 1e-4:
                 self._pending = (t, time.monotonic())
             return  # wait a little for the student's action for this very tick

@@ -5,10 +5,16 @@ Subscribes `/state/error` (rtl_interfaces/TrackingError); publishes, stamped lik
 (rtl_interfaces/TeacherPatch: the same action with its certificate, gain age and origin).
 All LMI work lives in :mod:`rtl_locomotion.teacher`; its solve-ahead worker keeps a certified
 gain for a nearby state at hand so the gain is ready at the trigger tick.
+
+Parameters: ``config`` (a profile name such as ``wild``, or a YAML path; default profile when
+empty), ``overrides`` (a YAML mapping merged over it, e.g.
+``{worker: {mode: inline}, solver: {wall_clock_budgets: false}}`` for decisions that do not depend
+on the wall clock, as in the fast loop), ``control_period`` (s).
 """
 from __future__ import annotations
 
 import numpy as np
+import yaml
 
 from rtl_common.dds import confine
 
@@ -36,13 +42,20 @@ class TeacherNode(Node):
     def __init__(self) -> None:
         super().__init__("teacher")
         profile = self.declare_parameter("config", "").value
-        self.cfg = load_teacher_config(profile or None)
+        text = str(self.declare_parameter("overrides", "").value)
+        try:
+            overrides = yaml.safe_load(text) if text else None
+        except yaml.YAMLError as err:
+            raise ConfigError("parameter 'overrides'", "<value>", f"not YAML: {err}".splitlines()[0]) from None
+        if overrides is not None and not isinstance(overrides, dict):
+            raise ConfigError("parameter 'overrides'", "<value>", "must be a YAML mapping, e.g. {worker: {mode: inline}}")
+        self.cfg = load_teacher_config(profile or None, overrides=overrides)
         self.period = float(self.declare_parameter("control_period", 0.02).value)
         self.teacher = Teacher(self.cfg)
         self.pub_action = self.create_publisher(AccelStamped, "/locomotion/teacher/action", QOS)
         self.pub_patch = self.create_publisher(TeacherPatch, "/locomotion/teacher/patch", QOS)
         self.create_subscription(TrackingError, "/state/error", self.on_error, QOS)
-        self.get_logger().info(f"teacher profile '{profile or 'default'}'")
+        self.get_logger().info(f"teacher profile '{profile or 'default'}'" + (f", overrides {overrides}" if overrides else ""))
 
     def on_error(self, msg: TrackingError) -> None:
         t = seconds_of(msg.header.stamp)

@@ -1,7 +1,8 @@
 """Sensing node: the state estimator and the point cloud in the world frame.
 
 Subscribes `/imu` (prediction), `/joint_states` + `/foot_contacts` (gathered by stamp: the leg
-correction), `/nav/reference` (the desired state), `/camera/points`. Publishes, once per joint
+correction, made once the IMU sample of the same stamp is in while the IMU is live, waiting at most
+``imu_wait_s``; ``imu_hz`` should be a multiple of the control rate), `/nav/reference` (the desired state), `/camera/points`. Publishes, once per joint
 state (the control rate) and stamped like it, `/state/odom` (nav_msgs/Odometry in `odom`;
 x, y integrated, **z = estimated height above the ground** under the robot; twist in `base_link`)
 and `/state/error` (rtl_interfaces/TrackingError: s, s_d, e = s - s_d; without a reference the
@@ -46,6 +47,13 @@ class SensingNode(Node):
         self.vx_ref = float(self.declare_parameter("default_vx", 0.4).value)
         self.wz_ref = float(self.declare_parameter("default_wz", 0.0).value)
         self.vx_ramp_s = float(self.declare_parameter("default_vx_ramp_s", 1.0).value)
+        self.period = float(self.declare_parameter("control_period", 0.02).value)
+        # Wall seconds to wait, at a tick, for the IMU sample stamped at that tick while the IMU is
+        # live (one within the last two ticks): the correction then always follows the same
+        # predictions, whatever order DDS delivers the topics in (lockstep runs repeat exactly).
+        self.imu_wait_s = float(self.declare_parameter("imu_wait_s", 0.05).value)
+        self._imu_t = -float("inf")                          # stamp of the last IMU sample predicted
+        self._pending: tuple[float, float] | None = None     # (tick waiting for the IMU, wall time)
         self.estimator = StateEstimator(load_estimator_config(est_path or None))
         self.cloud = CloudProcessor(load_cloud_config(cloud_path or None))
         self.gate = TickGate(["joints", "contacts"], optional=["reference"])
@@ -58,6 +66,8 @@ class SensingNode(Node):
         self.create_subscription(FootContacts, "/foot_contacts", self._gather("contacts"), QOS)
         self.create_subscription(TwistStamped, "/nav/reference", self._gather("reference"), QOS)
         self.create_subscription(PointCloud2, "/camera/points", self.on_cloud, QOS)
+        if self.imu_wait_s > 0.0:
+            self.create_timer(min(0.01, self.imu_wait_s / 2), self._on_wait_timer)
 
     def _log_throttled(self, text: str) -> None:
         now = time.monotonic()
@@ -67,17 +77,34 @@ class SensingNode(Node):
 
     def on_imu(self, msg: Imu) -> None:
         o, g, a = msg.orientation, msg.angular_velocity, msg.linear_acceleration
-        if not self.estimator.predict(seconds_of(msg.header.stamp), (o.w, o.x, o.y, o.z), (g.x, g.y, g.z),
-                                      (a.x, a.y, a.z)):
+        stamp = seconds_of(msg.header.stamp)
+        if not self.estimator.predict(stamp, (o.w, o.x, o.y, o.z), (g.x, g.y, g.z), (a.x, a.y, a.z)):
             self._log_throttled(f"IMU sample skipped: {self.estimator.last_reason}")
+        self._imu_t = max(self._imu_t, stamp)
+        self._try_tick()
 
     def _gather(self, name: str):
         def callback(msg: Any) -> None:
             self.gate.put(name, seconds_of(msg.header.stamp), msg)
-            t = self.gate.ready()
-            if t is not None:
-                self.on_tick(t, self.gate.take(t))
+            self._try_tick()
         return callback
+
+    def _try_tick(self, force: bool = False) -> None:
+        t = self.gate.ready()
+        if t is None:
+            self._pending = None
+            return
+        imu_live = self._imu_t >= t - 2.0 * self.period - 1e-6
+        if not force and self.imu_wait_s > 0.0 and imu_live and self._imu_t < t - 1e-6:
+            if self._pending is None or abs(self._pending[0] - t) > 1e-6:
+                self._pending = (t, time.monotonic())
+            return
+        self._pending = None
+        self.on_tick(t, self.gate.take(t))
+
+    def _on_wait_timer(self) -> None:
+        if self._pending is not None and time.monotonic() - self._pending[1] > self.imu_wait_s:
+            self._try_tick(force=True)
 
     def on_tick(self, t: float, inputs: dict[str, Any]) -> None:
         joints: JointState = inputs["joints"]

@@ -97,7 +97,11 @@ class SimBridgeNode(Node):
             self.create_timer(min(0.05, self.cfg.lockstep_timeout_s / 4), self.on_lockstep_watchdog)
         else:
             self.create_timer(period, self.on_realtime_tick)
-        self.publish_tick()
+        if not self.paused:
+            self.publish_tick()
+        # Started paused, nothing is published until /sim/pause resumes: tick 0 then reaches every
+        # node that is up by then, not a half-started graph (a command to a tick 0 seen by only some
+        # nodes would be executed at the resume).
         self.get_logger().info(
             f"world '{self.cfg.world}' seed {self.sim.seed}, mode {self.cfg.mode}, "
             f"{1 / self.sim.dt:.0f} Hz physics, {r.control_hz:g} Hz control, "
