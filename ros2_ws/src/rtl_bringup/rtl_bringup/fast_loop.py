@@ -96,6 +96,20 @@ class TickRecord:
 
 
 @dataclass
+class Sensed:
+    """The first half of a tick (:meth:`FastLoop.sense`): what the student's observation is made of."""
+
+    tick: int
+    t: float
+    q: np.ndarray
+    dq: np.ndarray
+    contacts: Any
+    state: RobotState
+    e: np.ndarray
+    obs: np.ndarray
+
+
+@dataclass
 class EpisodeResult:
     """One episode's outcome (Table I columns) and its per-tick record."""
 
@@ -225,12 +239,22 @@ class FastLoop:
         self._nav_done = bool(prog.done)
         self.progress = prog
 
+    @property
+    def course_done(self) -> bool:
+        """All waypoints reached (navigation on)."""
+        return bool(self.opts.navigation and self._nav_done)
+
+    @property
+    def waypoints_reached(self) -> int:
+        prog = getattr(self, "progress", None)
+        return int(prog.reached) if prog is not None else 0
+
     def observation(self, state: RobotState, e: np.ndarray) -> np.ndarray:
         """``[d_wp, psi_wp, e]`` from the estimated pose and the current waypoint."""
         return waypoint_observation((float(state.position[0]), float(state.position[1]), state.yaw), self._goal, e)
 
-    def step(self) -> TickRecord:
-        """One control tick (sense, plan, decide, act) and the physics steps up to the next one."""
+    def sense(self) -> Sensed:
+        """The first half of a tick: sensors -> estimate, error, navigation, observation (no action yet)."""
         sim, k = self.sim, self.tick
         t = wire_time(sim.time)              # the tick's time as the nodes read it from its stamps
         q, dq, _ = sim.joint_state()
@@ -243,9 +267,13 @@ class FastLoop:
             self._e_ref = self._ref = (ramped(self.opts.vx_ref, t, self.opts.vx_ramp_s), self.opts.wz_ref)
         e = tracking_error(s, desired_state(self._e_ref[0], self._e_ref[1], self.loc_cfg.desired.height))
         self._navigate(t, state)
+        return Sensed(k, t, q, dq, contacts, state, e, self.observation(state, e))
+
+    def act(self, sensed: Sensed, proposal: np.ndarray | None) -> TickRecord:
+        """The second half: teacher and coordinator decide on ``proposal``, the legs act, physics runs."""
+        sim, k, t, state, e = self.sim, sensed.tick, sensed.t, sensed.state, sensed.e
+        s = state.s
         vx, wz = self._ref
-        obs = self.observation(state, e)
-        proposal = self.student.act(k, t, obs) if self.student is not None else None
         decision = None
         if self.teacher is not None and self.coordinator is not None:
             t_act = self.teacher.step(e, s, k)
@@ -256,14 +284,20 @@ class FastLoop:
             action = proposal
             source, reason, certified = ("student", "no_teacher", False) if proposal is not None else \
                 ("model", "no_action", False)
-        targets, _diag = self.ctrl.step(t, state, q, dq, contacts, action, vx, wz)
+        targets, _diag = self.ctrl.step(t, state, sensed.q, sensed.dq, sensed.contacts, action, vx, wz)
         sim.submit_command(list(JOINT_NAMES), targets.q, targets.dq, targets.kp, targets.kd, targets.tau_ff)
         power = self._advance()
         self._e_ref = self._ref
         self.tick += 1
-        return TickRecord(tick=k, t=t, s=s, e=e, obs=obs, applied=np.asarray(_diag["a_desired"], float).copy(),
+        return TickRecord(tick=k, t=t, s=s, e=e, obs=sensed.obs, applied=np.asarray(_diag["a_desired"], float).copy(),
                           source=source, reason=reason, certified=certified, vx_ref=vx, wz_ref=wz, power_w=power,
                           decision=decision)
+
+    def step(self) -> TickRecord:
+        """One control tick (sense, plan, decide, act) and the physics steps up to the next one."""
+        sensed = self.sense()
+        proposal = self.student.act(sensed.tick, sensed.t, sensed.obs) if self.student is not None else None
+        return self.act(sensed, proposal)
 
     def _advance(self) -> float:
         """Physics up to the next control tick, feeding the IMU; the mean motor power (W)."""

@@ -17,6 +17,7 @@ Training has two stages (``rtl train``):
 """
 from __future__ import annotations
 
+import json
 import math
 import sys
 import time
@@ -36,11 +37,22 @@ from rtl_locomotion.student.checkpoint import load_checkpoint, save_checkpoint
 from rtl_locomotion.student.config import CONFIG, StudentConfig, load_student_config
 from rtl_locomotion.student.learner import BackgroundLearner
 from rtl_locomotion.student.normalization import E_SLICE, I_D_WP, Normalization
+from rtl_locomotion.student.prior import prior_matrix
 from rtl_locomotion.student.replay_buffer import SOURCE_STUDENT, SOURCE_TEACHER, ReplayBuffer
 from rtl_locomotion.student.reward import Reward, RewardInputs
 
 DEFAULT_CHECKPOINT = Path(__file__).resolve().parent / "models" / "student.pt"
 RUNTIME_CONFIG = CONFIG.parent / "student_runtime.yaml"   # student.yaml + critic warm-up, smaller actor step
+
+
+def step_reward(reward: Reward, rec: TickRecord, obs_next: np.ndarray, e_next: np.ndarray, reached: bool,
+                goal: bool, collision: bool, fell: bool) -> tuple[float, Any]:
+    """The REFERENCE §4 reward of the step that starts at ``rec``: (total, terms)."""
+    d_prev = float(rec.obs[I_D_WP])
+    d = float(obs_next[I_D_WP])
+    return reward(RewardInputs(e=rec.e, e_next=e_next, d_prev=d_prev, d=d_prev if reached else d,
+                               waypoint_reached=reached, goal_reached=goal, collision=collision, fell=fell,
+                               power=rec.power_w))
 
 
 class LearningStudent:
@@ -51,6 +63,8 @@ class LearningStudent:
         torch.set_num_threads(int(self.cfg.agent.torch_threads))
         self.norm = Normalization.from_config(self.cfg)
         self.agent = Agent(self.cfg.agent)
+        if self.cfg.agent.prior_weight > 0.0:
+            self.agent.set_prior(prior_matrix(self.norm))
         self.buffer = ReplayBuffer(self.cfg.buffer.capacity)
         self.learner = BackgroundLearner(self.agent, self.buffer, self.cfg.learner)
         self.reward = Reward(self.cfg.reward)
@@ -89,12 +103,9 @@ class LearningStudent:
 
     def _close(self, rec: TickRecord, info: dict[str, Any], obs_next: np.ndarray, e_next: np.ndarray,
                reached: bool, done: bool) -> None:
-        d_prev = float(rec.obs[I_D_WP])
-        d = float(obs_next[I_D_WP])
-        r, terms = self.reward(RewardInputs(
-            e=rec.e, e_next=e_next, d_prev=d_prev, d=d_prev if reached else d, waypoint_reached=reached,
-            goal_reached=bool(done and info["goal"]), collision=bool(info["collision"]),
-            fell=bool(done and info["fell"]), power=rec.power_w))
+        r, terms = step_reward(self.reward, rec, obs_next, e_next, reached=reached,
+                               goal=bool(done and info["goal"]), collision=bool(info["collision"]),
+                               fell=bool(done and info["fell"]))
         self.episode_return += r
         for k, v in terms.as_dict().items():
             self.term_sums[k] = self.term_sums.get(k, 0.0) + v
@@ -161,12 +172,19 @@ class EpisodeLog:
     terms: dict[str, float] = field(default_factory=dict)
     updates: int = 0
 
+    def json_line(self) -> str:
+        return json.dumps({"episode": self.episode, "seed": self.seed, "return": round(self.ret, 1),
+                           "updates": self.updates, **self.result,
+                           "terms": {k: round(v, 1) for k, v in self.terms.items()}})
+
 
 def train(world: str, episodes: int, out: str | Path, start_from: str | Path | None = None, seed: int = 0,
           prior_samples: int = 20000, max_time_s: float = 90.0, learn: bool = True, navigation: bool | None = None,
           teacher_profile: str | None = None, student_overrides: dict | None = None,
-          progress: bool = True) -> list[EpisodeLog]:
-    """Train (or, with ``learn=False``, evaluate) the student for ``episodes`` episodes; see the module doc."""
+          progress: bool = True, log_path: str | Path | None = None) -> list[EpisodeLog]:
+    """Train (or, with ``learn=False``, evaluate) the student for ``episodes`` episodes; see the module doc.
+
+    With ``log_path`` each episode's line (JSON) is appended there as soon as the episode ends."""
     over = {"learner": {"mode": "inline"}, "agent": {"seed": seed}}
     for k, v in (student_overrides or {}).items():
         over.setdefault(k, {}).update(v)
@@ -189,6 +207,9 @@ def train(world: str, episodes: int, out: str | Path, start_from: str | Path | N
             falls += int(res.fell)
             logs.append(EpisodeLog(ep, seed + ep, res.summary(), student.episode_return, dict(student.term_sums),
                                    student.learner.stats().get("updates", 0)))
+            if log_path is not None:
+                with open(log_path, "a", encoding="utf-8") as fh:
+                    fh.write(logs[-1].json_line() + "\n")
             if learn:
                 student.save(out, extra={"world": world, "episodes": ep + 1, "seed": seed, "falls": falls})
             if bar is not None:
@@ -217,7 +238,6 @@ def _say(enabled: bool, text: str) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     import argparse
-    import json
 
     ap = argparse.ArgumentParser(prog="rtl train", description="Train the HP-Student in the fast loop "
                                  "(physics prior, then episodes with the teacher on).")
@@ -230,7 +250,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--max-time", type=float, default=90.0, help="episode limit, sim s")
     ap.add_argument("--teacher", default=None, help="teacher profile (default: the default profile)")
     ap.add_argument("--eval", action="store_true", help="frozen, no exploration, no checkpoint (evaluation)")
-    ap.add_argument("--log", default=None, help="write the per-episode log (JSON lines) here")
+    ap.add_argument("--log", default=None, help="the per-episode log (JSON lines), written as episodes end")
     a = ap.parse_args(argv)
     if a.episodes < 1:
         print("rtl train: --episodes must be >= 1", file=sys.stderr)
@@ -239,15 +259,13 @@ def main(argv: list[str] | None = None) -> int:
         print(f"rtl train: no checkpoint at {a.start_from}", file=sys.stderr)
         return 2
     t0 = time.perf_counter()
-    logs = train(a.world, a.episodes, a.out, a.start_from, a.seed, a.prior_samples, a.max_time, learn=not a.eval,
-                 teacher_profile=a.teacher)
-    lines = [json.dumps({"episode": g.episode, "seed": g.seed, "return": round(g.ret, 1), "updates": g.updates,
-                         **g.result, "terms": {k: round(v, 1) for k, v in g.terms.items()}}) for g in logs]
     if a.log:
         Path(a.log).parent.mkdir(parents=True, exist_ok=True)
-        Path(a.log).write_text("\n".join(lines) + "\n")
-    for line in lines:
-        print(line)
+        Path(a.log).write_text("")
+    logs = train(a.world, a.episodes, a.out, a.start_from, a.seed, a.prior_samples, a.max_time, learn=not a.eval,
+                 teacher_profile=a.teacher, log_path=a.log)
+    for g in logs:
+        print(g.json_line())
     falls = sum(int(g.result["fell"]) for g in logs)
     print(f"{len(logs)} episodes in {time.perf_counter() - t0:.0f} s: {falls} falls"
           + ("" if a.eval else f"; checkpoint {a.out}"), file=sys.stderr)

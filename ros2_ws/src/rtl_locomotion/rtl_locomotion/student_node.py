@@ -82,6 +82,9 @@ class StudentNode(Node):
                 load_checkpoint(ckpt, agent, self.norm)
             except (CheckpointError, OSError) as err:
                 raise ConfigError(f"parameter 'checkpoint' ({ckpt})", "<file>", str(err)) from None
+        if self.cfg.agent.prior_weight > 0.0:
+            from rtl_locomotion.student.prior import prior_matrix
+            agent.set_prior(prior_matrix(self.norm))
         from rtl_locomotion.student.learner import BackgroundLearner
         from rtl_locomotion.student.replay_buffer import ReplayBuffer
         from rtl_locomotion.student.reward import Reward

@@ -170,6 +170,14 @@ class Agent:
         self.noise_gen = torch.Generator().manual_seed(cfg.seed + 1)
         self.rng = np.random.default_rng(cfg.seed + 2)   # exploration of Agent.act
         self.update_count = 0
+        self.prior: torch.Tensor | None = None   # (act, obs) map of the physics prior, see set_prior
+
+    def set_prior(self, matrix: np.ndarray) -> None:
+        """The physics prior ``u_prior = clip(M o_n, -1, 1)`` (student/prior.py) for ``prior_weight``."""
+        m = np.asarray(matrix, dtype=np.float32)
+        if m.shape != (self.act_dim, self.obs_dim):
+            raise ValueError(f"prior matrix must be ({self.act_dim}, {self.obs_dim}), got {m.shape}")
+        self.prior = torch.from_numpy(m.copy())
 
     # ------------------------------------------------------------------ acting
     def act(self, obs: np.ndarray, explore: bool = False) -> np.ndarray:
@@ -225,7 +233,17 @@ class Agent:
             _polyak(self.critic_targets, self.critics, cfg.polyak)
         elif not self.td3 or self.update_count % cfg.td3.policy_delay == 0:
             self.critics.requires_grad_(False)
-            actor_loss = -self.critics[0](obs, self.actor(obs)).mean()
+            u = self.actor(obs)
+            q = self.critics[0](obs, u)
+            if cfg.prior_weight > 0.0:
+                if self.prior is None:
+                    raise RuntimeError("agent.prior_weight > 0 needs the physics prior: call Agent.set_prior")
+                u_prior = (obs @ self.prior.T).clamp(-1.0, 1.0)
+                prior_mse = torch.mean((u - u_prior) ** 2)
+                actor_loss = -q.mean() / q.detach().abs().mean().clamp_min(1e-6) + cfg.prior_weight * prior_mse
+                out["prior_mse"] = float(prior_mse.detach())
+            else:
+                actor_loss = -q.mean()
             self.actor_opt.zero_grad(set_to_none=True)
             actor_loss.backward()
             if cfg.grad_clip > 0.0:

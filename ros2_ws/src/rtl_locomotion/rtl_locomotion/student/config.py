@@ -119,6 +119,9 @@ class AgentConfig:
     actor_delay_updates: int = spec(0, ge=0, le=10_000_000,
                                     doc="critic-only updates before the actor learns (a warm-up that keeps a "
                                         "prior policy from being pulled by an untrained critic)")
+    prior_weight: float = spec(0.0, ge=0.0, le=1e6,
+                               doc="actor loss = -Q / mean|Q| + prior_weight * mean (u - u_prior)^2 with "
+                                   "u_prior the physics model's action (student/prior.py); 0: plain DDPG/TD3")
     td3: TD3Config = field(default_factory=TD3Config)
     seed: int = spec(0, ge=0, le=2**31 - 1, doc="weights, exploration, target noise, sampling")
     torch_threads: int = spec(1, ge=0, le=64, doc="torch.set_num_threads (0: leave torch's default)")
