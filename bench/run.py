@@ -23,6 +23,7 @@ SECTIONS = {
     "walking": "bench_walking",
     "navigation": "rtl_navigation.bench_navigation",
     "learning": "bench_learning",
+    "fast_loop": "bench_fast_loop",
 }
 
 

@@ -21,7 +21,7 @@ SECONDS = 10.0
 # m/s^2 and rad/s^2. Measured: max 1.1e-4 over the 10 s (the LMI solver's and float32 actor's
 # rounding on inputs that differ in the last bits); a wiring or timing difference gives O(1).
 TOLERANCE = 1e-3
-DETERMINISTIC_TEACHER = "{worker: {mode: inline}, solver: {wall_clock_budgets: false}}"
+DETERMINISTIC_TEACHER = "{worker: {mode: inline, ahead: false}, solver: {wall_clock_budgets: false}}"
 
 
 def _fast_loop_run() -> dict[int, tuple[np.ndarray, str]]:

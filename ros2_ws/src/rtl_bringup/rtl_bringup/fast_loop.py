@@ -178,6 +178,8 @@ class FastLoop:
             t_over.setdefault("worker", {})["mode"] = o.worker_mode
             if o.worker_mode == "inline":   # reproducible: no decision depends on the wall clock
                 t_over.setdefault("solver", {})["wall_clock_budgets"] = False
+                # untimed, the trigger tick always solves for its own state: no solving ahead
+                t_over["worker"].setdefault("ahead", False)
             tcfg = load_teacher_config(o.teacher_profile, overrides=t_over)
             self.teacher = Teacher(tcfg)
             self.coordinator = Coordinator(load_coordinator_config(o.coordinator_config), tcfg)

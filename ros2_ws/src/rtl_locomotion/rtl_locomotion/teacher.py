@@ -1419,6 +1419,8 @@ class Teacher:
             if not p.adopt_pending:
                 self._request_adopt(e, s, tick)
             return
+        if not self.cfg.worker.ahead:
+            return
         e_pred = e + (e - prev) if (self.cfg.worker.predict and prev is not None) else e
         if not self.worker.idle:
             return

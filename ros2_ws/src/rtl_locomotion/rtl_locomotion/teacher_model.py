@@ -384,6 +384,9 @@ class WorkerConfig:
                      doc="thread: background; process: a child process (no GIL contention); "
                          "inline: in observe() (deterministic); off: none")
     predict: bool = spec(True, doc="solve for the one-step extrapolation e(k) + (e(k) - e(k-1))")
+    ahead: bool = spec(True, doc="keep a gain solved ahead while no patch is active (false: the trigger tick "
+                                 "solves for its own state; for untimed inline runs such as the fast loop, "
+                                 "where that solve can always finish)")
 
 
 @dataclass

@@ -54,6 +54,7 @@ solver:
 worker:
   mode: thread
   predict: true
+  ahead: true               # solve ahead while no patch is active (the fast loop: false)
 early_handback:
   enabled: false
   min_ticks: 5

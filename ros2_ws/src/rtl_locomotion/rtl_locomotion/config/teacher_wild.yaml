@@ -71,6 +71,7 @@ solver:
 worker:
   mode: thread              # thread | process | inline | off
   predict: true
+  ahead: true               # solve ahead while no patch is active (the fast loop: false)
 early_handback:
   enabled: false            # event-triggered early hand-back (documented option, off)
   min_ticks: 5
