@@ -60,5 +60,6 @@ def test_transitions_carry_sources_rewards_and_learning_happens(tmp_path: Path) 
 def test_train_command_rejects_bad_input(tmp_path: Path, capsys) -> None:  # noqa: ANN001
     assert train_main(["--episodes", "0"]) == 2
     assert train_main(["--from", str(tmp_path / "missing.pt")]) == 2
+    assert train_main(["--prior-weight", "-1"]) == 2
     err = capsys.readouterr().err
     assert "episodes" in err and "no checkpoint" in err

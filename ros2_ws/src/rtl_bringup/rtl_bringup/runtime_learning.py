@@ -249,6 +249,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--prior-samples", type=int, default=20000, help="physics prior samples (0: none)")
     ap.add_argument("--max-time", type=float, default=90.0, help="episode limit, sim s")
     ap.add_argument("--teacher", default=None, help="teacher profile (default: the default profile)")
+    ap.add_argument("--prior-weight", type=float, default=None,
+                    help="agent.prior_weight (physics-prior term of the actor loss; default: the config's)")
     ap.add_argument("--eval", action="store_true", help="frozen, no exploration, no checkpoint (evaluation)")
     ap.add_argument("--log", default=None, help="the per-episode log (JSON lines), written as episodes end")
     a = ap.parse_args(argv)
@@ -262,8 +264,12 @@ def main(argv: list[str] | None = None) -> int:
     if a.log:
         Path(a.log).parent.mkdir(parents=True, exist_ok=True)
         Path(a.log).write_text("")
+    if a.prior_weight is not None and a.prior_weight < 0:
+        print("rtl train: --prior-weight must be >= 0", file=sys.stderr)
+        return 2
+    over = {"agent": {"prior_weight": a.prior_weight}} if a.prior_weight is not None else None
     logs = train(a.world, a.episodes, a.out, a.start_from, a.seed, a.prior_samples, a.max_time, learn=not a.eval,
-                 teacher_profile=a.teacher, log_path=a.log)
+                 teacher_profile=a.teacher, student_overrides=over, log_path=a.log)
     for g in logs:
         print(g.json_line())
     falls = sum(int(g.result["fell"]) for g in logs)

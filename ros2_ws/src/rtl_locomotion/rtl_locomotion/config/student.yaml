@@ -51,6 +51,7 @@ agent:
   exploration_std: 0.02   # unit action space, symmetric, then clipped to [-1, 1]
   grad_clip: 0.0
   actor_delay_updates: 0  # critic-only updates before the actor learns (student_runtime.yaml: 2000)
+  prior_weight: 0.0       # physics-prior term of the actor loss (student/prior.py); 0: plain DDPG/TD3
   td3:
     target_noise: 0.2
     target_noise_clip: 0.5

@@ -51,6 +51,7 @@ agent:
   exploration_std: 0.02   # unit action space, symmetric, then clipped to [-1, 1]
   grad_clip: 0.0
   actor_delay_updates: 2000   # critic-only warm-up: an untrained critic must not pull the prior policy away
+  prior_weight: 0.0       # physics-prior term of the actor loss; 2.5 and 10 were tried on wild (README): falls still
   td3:
     target_noise: 0.2
     target_noise_clip: 0.5
