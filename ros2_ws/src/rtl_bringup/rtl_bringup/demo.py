@@ -143,6 +143,9 @@ def _plots(out: Path, t: np.ndarray, v_world: np.ndarray, rpy: np.ndarray, heigh
         teacher = np.array([m.mode == "teacher" for m in rec.status], dtype=float)
         ax.fill_between(ts, 0, teacher, step="post", color="tab:red", alpha=0.6, label="teacher")
         ax.fill_between(ts, teacher, 1, step="post", color="tab:blue", alpha=0.4, label="student")
+        if rec.armed_at is not None and rec.armed_at > ts[0]:
+            # before arming the legs hold the stand pose whatever the coordinator decides
+            ax.axvspan(ts[0], rec.armed_at, color="0.85", zorder=3, label="not armed (stand hold)")
         ax.legend(loc="upper right", fontsize=7)
     else:
         ax.text(0.5, 0.5, "no coordinator in this graph yet: model acceleration throughout",
