@@ -39,7 +39,7 @@ def _graph_run() -> dict[int, tuple[np.ndarray, str]]:
     graph = [("sim_bridge", "rtl_sim_bridge.bridge_node",
               {"mode": "lockstep", "world": "flat", "seed": 0,
                "overrides": "{start_paused: true, camera_enabled: false, lockstep_timeout_s: 30}"}),
-             ("sensing", "rtl_sensing.sensing_node", {}),
+             ("sensing", "rtl_sensing.sensing_node", {"mode": "lockstep"}),
              ("teacher", "rtl_locomotion.teacher_node", {"overrides": DETERMINISTIC_TEACHER}),
              ("coordinator", "rtl_locomotion.coordinator_node", {"mode": "lockstep"}),
              ("student", "rtl_locomotion.student_node", {"checkpoint": str(DEFAULT_CHECKPOINT), "learn": False}),

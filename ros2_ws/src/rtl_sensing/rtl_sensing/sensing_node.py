@@ -2,7 +2,8 @@
 
 Subscribes `/imu` (prediction), `/joint_states` + `/foot_contacts` (gathered by stamp: the leg
 correction, made once the IMU sample of the same stamp is in while the IMU is live, waiting at most
-``imu_wait_s``; ``imu_hz`` should be a multiple of the control rate), `/nav/reference` (the desired state), `/camera/points`. Publishes, once per joint
+``imu_wait_s``: 0.05 s, or 1 s with ``mode: lockstep``; ``imu_hz`` should be a multiple of the
+control rate), `/nav/reference` (the desired state), `/camera/points`. Publishes, once per joint
 state (the control rate) and stamped like it, `/state/odom` (nav_msgs/Odometry in `odom`;
 x, y integrated, **z = estimated height above the ground** under the robot; twist in `base_link`)
 and `/state/error` (rtl_interfaces/TrackingError: s, s_d, e = s - s_d; without a reference the
@@ -51,7 +52,8 @@ class SensingNode(Node):
         # Wall seconds to wait, at a tick, for the IMU sample stamped at that tick while the IMU is
         # live (one within the last two ticks): the correction then always follows the same
         # predictions, whatever order DDS delivers the topics in (lockstep runs repeat exactly).
-        self.imu_wait_s = float(self.declare_parameter("imu_wait_s", 0.05).value)
+        lockstep = self.declare_parameter("mode", "realtime").value == "lockstep"
+        self.imu_wait_s = float(self.declare_parameter("imu_wait_s", 1.0 if lockstep else 0.05).value)
         self._imu_t = -float("inf")                          # stamp of the last IMU sample predicted
         self._pending: tuple[float, float] | None = None     # (tick waiting for the IMU, wall time)
         self.estimator = StateEstimator(load_estimator_config(est_path or None))

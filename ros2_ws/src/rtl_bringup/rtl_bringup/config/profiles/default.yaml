@@ -29,6 +29,7 @@ nodes:                 # started in this order, stopped in reverse
     takes: [world, seed, mode]
   - name: sensing
     module: rtl_sensing.sensing_node
+    takes: [mode]        # lockstep: wait up to 1 s for the tick's IMU sample before correcting
   - name: navigation
     module: rtl_navigation.navigation_node
     takes: [world]
