@@ -126,8 +126,9 @@ def _regions(failing: list[dict], cfg: TeacherConfig) -> list[str]:
     return out
 
 
-def coverage(cfg: TeacherConfig, states: list[tuple[np.ndarray, np.ndarray]], attitude: float = 0.0) -> CoverageReport:
-    """Solve and check a patch at each state (see the module docstring)."""
+def coverage(cfg: TeacherConfig, states: list[tuple[np.ndarray, np.ndarray]], attitude: float = 0.0,
+             progress: bool = False) -> CoverageReport:
+    """Solve and check a patch at each state (see the module docstring); ``progress``: a bar on stderr."""
     t_start = time.perf_counter()
     solver = make_solver(cfg)
     model, sets = cfg.teacher_model(), cfg.teacher_sets()
@@ -135,7 +136,15 @@ def coverage(cfg: TeacherConfig, states: list[tuple[np.ndarray, np.ndarray]], at
     counts = np.zeros(4)
     solve_t, check_t, ret = [], [], []
     failing: list[dict] = []
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(states), unit="state", file=sys.stderr, dynamic_ncols=True, leave=False,
+                   desc=f"coverage {'+-%g rad' % attitude if attitude > 0 else 'zero attitude'}")
     for e, s in states:
+        if bar is not None:
+            bar.update(1)
         e_star = sets.patch_centre(e, cfg.patch.chi, cfg.patch.centre == "rest")
         out = solve_patch(solver, cfg, s, e, e_star, tau, budget_s=max(cfg.solver.time_limit_s, 2.0))
         res, chk = out.result, out.check
@@ -157,6 +166,8 @@ def coverage(cfg: TeacherConfig, states: list[tuple[np.ndarray, np.ndarray]], at
                             "rows": [round(float(r), 3) for r in sets.rows(e)],
                             "att": float(np.max(np.abs([e[I_ROLL], e[I_PITCH], s[I_YAW]]))),
                             "beta": round(float(res.beta), 4), "why": why})
+    if bar is not None:
+        bar.close()
     n = max(len(states), 1)
     eps_best, t_best = best_epsilon(cfg.patch.chi, cfg.patch.alpha)
     st = np.array(solve_t) * 1e3 if solve_t else np.zeros(1)
@@ -171,12 +182,13 @@ def coverage(cfg: TeacherConfig, states: list[tuple[np.ndarray, np.ndarray]], at
     return rep
 
 
-def run_profile(profile: str, grid: int, attitude: float, samples: int, seed: int) -> list[CoverageReport]:
+def run_profile(profile: str, grid: int, attitude: float, samples: int, seed: int,
+                progress: bool = False) -> list[CoverageReport]:
     """Coverage at zero attitude and (if ``attitude`` > 0) over random attitudes in +-attitude."""
     cfg = load_teacher_config(profile)
-    reports = [coverage(cfg, sweep_states(cfg, grid), 0.0)]
+    reports = [coverage(cfg, sweep_states(cfg, grid), 0.0, progress)]
     if attitude > 0:
-        reports.append(coverage(cfg, sweep_states(cfg, grid, attitude, samples, seed), attitude))
+        reports.append(coverage(cfg, sweep_states(cfg, grid, attitude, samples, seed), attitude, progress))
     return reports
 
 
@@ -201,7 +213,9 @@ def main(argv: list[str] | None = None) -> int:
     """CLI: ``rtl teacher coverage [profile ...]`` (default: the default profile next to the paper's)."""
     ap = argparse.ArgumentParser(prog="rtl teacher coverage", description=__doc__.splitlines()[0])
     ap.add_argument("profiles", nargs="*", default=["default", "paper"], help="profile names or YAML paths")
-    ap.add_argument("--grid", type=int, default=12, help="cells per half-row (grid of (2 grid)^p)")
+    ap.add_argument("--grid", type=int, default=12,
+                    help="cells per half-row: a grid of (2 grid)^p points for p safety rows (the 4-row "
+                         "'wild' profile at 12: 331,776 points, hours; use 3: about a minute)")
     ap.add_argument("--attitude", type=float, default=0.2, help="random roll/pitch/yaw range, rad (0: none)")
     ap.add_argument("--samples", type=int, default=4, help="attitude samples per grid point")
     ap.add_argument("--seed", type=int, default=0)
@@ -218,7 +232,7 @@ def main(argv: list[str] | None = None) -> int:
               f"{cfg.patch.alpha}, kappa {cfg.patch.kappa}, gamma {cfg.patch.gamma}, T {cfg.model.period} s, "
               f"{cfg.model.discretization}, containment {cfg.lmi.containment}; tau {cfg.patch.tau} "
               f"(tau_min {cfg.tau_min():.2f} at eps {cfg.patch.epsilon:g})", flush=True)
-        reps = run_profile(prof, args.grid, args.attitude, args.samples, args.seed)
+        reps = run_profile(prof, args.grid, args.attitude, args.samples, args.seed, progress=sys.stderr.isatty())
         for rep in reps:
             print(format_report(rep), flush=True)
         all_reports += reps

@@ -1,19 +1,11 @@
-# HA-Teacher, our default profile (docs/teacher.md explains every choice and shows the measurements).
-# Load with rtl_locomotion.teacher_model.load_teacher_config("default"); coverage: `rtl teacher coverage`.
-#
-# Why these numbers (paper Theorems 1-2; the coverage sweep decides, tau is the price):
-#  * chi / theta: the patch centre e* = chi e(k) takes the state closer to its goal, so e^ = (1-chi) e
-#    is small and fits the patch; theta is as large as Theorem 1 allows (theta + chi eta < 1, 0.005 spare).
-#    Definition 2 (stay in S, end in L) is then checked directly for each patch, not inferred from
-#    the patch box (theta + chi > 1 here, so the patch box alone does not keep e inside S).
-#  * alpha: the slowest decay that certifies the band; smaller alpha shortens Theorem 2's tau_min.
-#  * gamma: the value that makes LMI 5 least demanding for this alpha and kappa.
-#  * kappa: the paper's mismatch bound, kept.
-#  * model.discretization zoh: the exact sampled model of h (and of the attitude): an acceleration
-#    held over the step also moves h by T^2/2 a_z. The paper's Euler model ignores it.
-# Measured (`rtl teacher coverage`: 24x24 grid over S, 320 states of S \ L; x4 random attitudes): certified
-# (robust level) 100 % at zero attitude and 100 % over random roll/pitch/yaw in +-0.2 rad (98.1 % at
-# +-0.25 rad); tau_min = 42.45 -> tau = 43 ticks (0.86 s). The paper profile: 0 % and 0 %.
+# HA-Teacher, the experimental 'wild' profile: the default profile (teacher.yaml, whose header explains
+# chi/theta, alpha, gamma, kappa and zoh) plus roll/pitch rows in S, guard rows on the roll/pitch rates
+# and a smaller teacher action box. docs/teacher.md ("Second/Third integration") has the measurements.
+# Load with rtl_locomotion.teacher_model.load_teacher_config("wild").
+# Measured (`rtl teacher coverage wild --grid 3 --samples 1`: 1040 states of S \ L): certified 23.1 % at
+# zero attitude, 65.0 % over random roll/pitch/yaw in +-0.2 rad; all failures are containment.
+# In runtime learning on the wild course it made the physics-prior student fall (episodes 0-1 at
+# 16.1 s and 16.9 s), where the default profile did not: not a default.
 profile: wild
 model:
   period: 0.02              # T, s: the control period (50 Hz)
