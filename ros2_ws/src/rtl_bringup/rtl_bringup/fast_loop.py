@@ -27,7 +27,7 @@ from typing import Any, Callable, Protocol
 import numpy as np
 
 from rtl_common.sync import wire_time
-from rtl_common.tracking import desired_state, ramped, tracking_error
+from rtl_common.tracking import DefaultReference, desired_state, tracking_error
 from rtl_locomotion.coordinator import Coordinator, Decision, load_coordinator_config
 from rtl_locomotion.leg_controller import LegController
 from rtl_locomotion.locomotion_config import load_locomotion_config
@@ -199,7 +199,8 @@ class FastLoop:
         if self.coordinator is not None:
             self.coordinator.reset()
         self.tick = 0
-        self._ref = (self.opts.vx_ref, self.opts.wz_ref)
+        self._default_ref = DefaultReference(self.opts.vx_ref, self.opts.wz_ref, self.opts.vx_ramp_s)
+        self._ref = self._default_ref.at(0.0)
         self._e_ref = self._ref              # the reference the sensing node has when it computes e
         self._last_plan = -math.inf
         self._goal: tuple[float, float] | None = None
@@ -266,7 +267,7 @@ class FastLoop:
         state = self._state()
         s = state.s
         if self._last_plan == -math.inf:     # no plan yet: the nodes' ramped default reference
-            self._e_ref = self._ref = (ramped(self.opts.vx_ref, t, self.opts.vx_ramp_s), self.opts.wz_ref)
+            self._e_ref = self._ref = self._default_ref.at(t)
         e = tracking_error(s, desired_state(self._e_ref[0], self._e_ref[1], self.loc_cfg.desired.height))
         self._navigate(t, state)
         return Sensed(k, t, q, dq, contacts, state, e, self.observation(state, e))
@@ -334,7 +335,7 @@ class FastLoop:
             if fell:
                 res.fell, res.fall_time, res.stop_reason = True, self.sim.time, "fall"
                 break
-            if self.opts.navigation and self.opts.stop_when_done and self._nav_done:
+            if self.opts.stop_when_done and self.course_done:
                 res.done, res.stop_reason = True, "done"
                 break
             if self.sim.time >= limit - 1e-9:
@@ -354,15 +355,13 @@ class FastLoop:
                 res.records.append(rec)
             fell = self.sim.fallen()
             if on_tick is not None:
-                goal = bool(self.opts.navigation and self._nav_done)
+                goal = self.course_done
                 last = fell or (goal and self.opts.stop_when_done) or self.sim.time >= limit - 1e-9
-                prog = getattr(self, "progress", None)
-                on_tick(rec, {"collision": bool(now_hits), "reached": int(prog.reached) if prog is not None else 0,
+                on_tick(rec, {"collision": bool(now_hits), "reached": self.waypoints_reached,
                               "goal": goal, "fell": fell, "last": last, "goal_xy": self._goal})
         res.sim_time = self.sim.time
         res.wall_time = time.perf_counter() - w0
         res.collisions = sorted(hits)
         res.collided = bool(hits)
-        prog = getattr(self, "progress", None)
-        res.waypoints_reached = int(prog.reached) if prog is not None else 0
+        res.waypoints_reached = self.waypoints_reached
         return res

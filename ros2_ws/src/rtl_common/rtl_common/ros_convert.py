@@ -10,11 +10,12 @@ from geometry_msgs.msg import Accel, AccelStamped
 from nav_msgs.msg import Odometry
 
 from rtl_common.geometry import quat_to_matrix
+from rtl_common.sync import stamp_parts
 
 
 def stamp_of(t: float) -> Time:
     """ROS time of ``t`` seconds, rounded to the nanosecond."""
-    sec, nanosec = divmod(int(round(t * 1e9)), 1_000_000_000)
+    sec, nanosec = stamp_parts(t)
     return Time(sec=sec, nanosec=nanosec)
 
 

@@ -52,9 +52,15 @@ class TickGate:
         return float("inf") if entry is None else now - entry[0]
 
 
-def wire_time(t: float) -> float:
-    """``t`` (s) as a node reads it back from a message stamp: rounded to the nanosecond, then
-    ``sec + nanosec * 1e-9`` (what ``ros_convert.stamp_of`` / ``seconds_of`` do). The fast loop
-    uses it so that its components see the very times the nodes see."""
+def stamp_parts(t: float) -> tuple[int, int]:
+    """``t`` (s) as a ROS stamp's ``(sec, nanosec)``, rounded to the nanosecond."""
     sec, nanosec = divmod(int(round(t * 1e9)), 1_000_000_000)
+    return sec, nanosec
+
+
+def wire_time(t: float) -> float:
+    """``t`` (s) as a node reads it back from a message stamp (``ros_convert.stamp_of`` then
+    ``seconds_of``), without ROS. The fast loop uses it so that its components see the very
+    times the nodes see."""
+    sec, nanosec = stamp_parts(t)
     return sec + nanosec * 1e-9

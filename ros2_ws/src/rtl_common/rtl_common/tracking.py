@@ -67,3 +67,15 @@ def ramped(value: float, t: float, ramp_s: float) -> float:
     if ramp_s <= 0.0:
         return float(value)
     return float(value) * min(max(float(t) / ramp_s, 0.0), 1.0)
+
+
+class DefaultReference:
+    """The (vx m/s, wz rad/s) reference used while navigation sends none: vx ramped in over ``ramp_s``
+    s of sim time (:func:`ramped`). One definition for the sensing and leg-controller nodes and the
+    fast loop, so the error and the controller always see the same reference."""
+
+    def __init__(self, vx: float, wz: float, ramp_s: float) -> None:
+        self.vx, self.wz, self.ramp_s = float(vx), float(wz), float(ramp_s)
+
+    def at(self, t: float) -> tuple[float, float]:
+        return ramped(self.vx, t, self.ramp_s), self.wz

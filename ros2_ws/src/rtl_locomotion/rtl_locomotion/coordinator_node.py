@@ -3,7 +3,8 @@
 Gathers by stamp `/state/error` and `/locomotion/teacher/patch` (required), and the student's
 `/locomotion/student/action` (waited for up to ``student_wait_s`` of wall time — 0.05 s in realtime,
 1 s in lockstep, parameter ``mode`` — while the student is live, i.e. answered one of the last two
-ticks, or has not answered yet and the run is in its first two ticks; then decided without it: missing, stale, non-finite or out-of-set student actions are replaced by the
+ticks, or has not answered yet and the run is in its first two ticks; then decided without it:
+missing, stale, non-finite or out-of-set student actions are replaced by the
 teacher's). Publishes `/locomotion/action` (AccelStamped, the applied action) and
 `/locomotion/status` (rtl_interfaces/CoordinatorStatus: mode, reason, e, e'Pe, both candidates,
 patch age, certificate flag, counters). The state machine is :class:`Coordinator` (no ROS).

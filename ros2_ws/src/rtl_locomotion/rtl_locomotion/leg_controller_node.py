@@ -37,7 +37,7 @@ from rtl_common.config import ConfigError  # noqa: E402
 from rtl_common.ros import run_node  # noqa: E402
 from rtl_common.ros_convert import accel_stamped, accel_to_array, odom_arrays, seconds_of, stamp_of  # noqa: E402
 from rtl_common.sync import TickGate  # noqa: E402
-from rtl_common.tracking import ramped  # noqa: E402
+from rtl_common.tracking import DefaultReference  # noqa: E402
 from rtl_interfaces.msg import FootContacts, JointCommands  # noqa: E402
 from rtl_locomotion.joint_hold import hold_targets, load_joint_hold_config  # noqa: E402
 from rtl_locomotion.leg_controller import LegController  # noqa: E402
@@ -64,9 +64,9 @@ class LegControllerNode(Node):
         self.action_source = self.declare_parameter("action_source", "model").value
         if self.action_source not in ("model", "topic"):
             raise ConfigError("parameter 'action_source'", "<value>", "must be 'model' or 'topic'")
-        self.vx_ref = float(self.declare_parameter("default_vx", 0.4).value)
-        self.wz_ref = float(self.declare_parameter("default_wz", 0.0).value)
-        self.vx_ramp_s = float(self.declare_parameter("default_vx_ramp_s", 1.0).value)
+        self.default_ref = DefaultReference(float(self.declare_parameter("default_vx", 0.4).value),
+                                            float(self.declare_parameter("default_wz", 0.0).value),
+                                            float(self.declare_parameter("default_vx_ramp_s", 1.0).value))
         # Wall seconds to wait for the tick's action/reference before going on without them: short
         # in realtime (the motors must get a command every tick), long in lockstep (determinism).
         lockstep = self.declare_parameter("mode", "realtime").value == "lockstep"
@@ -162,7 +162,7 @@ class LegControllerNode(Node):
         contacts: FootContacts = inputs["contacts"]
         state = state_from_odom(inputs["state"])
         ref = inputs.get("reference")
-        vx, wz = (ref.twist.linear.x, ref.twist.angular.z) if ref is not None else (ramped(self.vx_ref, t, self.vx_ramp_s), self.wz_ref)
+        vx, wz = (ref.twist.linear.x, ref.twist.angular.z) if ref is not None else self.default_ref.at(t)
         index = {name: i for i, name in enumerate(joints.name)}
         order = [index[n] for n in JOINT_NAMES]
         q = np.asarray(joints.position)[order]

@@ -15,14 +15,14 @@ e.g. inside the inflation of an obstacle, only candidates that end blocked are d
 can get out).
 
 Output: ``vx`` (m/s, the configured speed reached at ``vx_rate_limit`` m/s^2 from standstill:
-a step of 0.4 m/s is the edge of the teacher's safety set) and ``wz = vx * dtheta / s1`` from the best candidate's first segment (its
-heading change over the first ``wz_lookahead`` metres), clipped to ``+-wz_max`` and rate-limited
-to ``wz_rate_limit`` rad/s^2 (turning steps make the walking robot fall), plus the chosen spline
-as poses ``(x, y, yaw)`` for ``nav_msgs/Path``.
+a step of 0.4 m/s is the edge of the teacher's safety set) and ``wz = vx * dtheta / s1`` from the
+best candidate's first segment (its heading change over the first ``wz_lookahead`` metres),
+clipped to ``+-wz_max`` and rate-limited to ``wz_rate_limit`` rad/s^2 (turning steps make the
+walking robot fall), plus the chosen spline as poses ``(x, y, yaw)`` for ``nav_msgs/Path``.
 
-Stop (vx = 0 at once, or braking at ``vx_rate_limit`` for ``done``; wz ramped to 0 by the rate limit) with a status the node logs: ``blocked`` (every
-candidate hits an obstacle), and, via :meth:`SplinePlanner.stop`, whatever the caller decides
-(``done``, ``unreachable`` ...).
+Stop (vx = 0 at once, or braking at ``vx_rate_limit`` for ``done``; wz ramped to 0 by the rate
+limit) with a status the node logs: ``blocked`` (every candidate hits an obstacle), and, via
+:meth:`SplinePlanner.stop`, whatever the caller decides (``done``, ``unreachable`` ...).
 """
 from __future__ import annotations
 

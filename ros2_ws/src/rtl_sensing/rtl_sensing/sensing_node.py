@@ -31,7 +31,7 @@ from rtl_common.config import ConfigError  # noqa: E402
 from rtl_common.ros import run_node  # noqa: E402
 from rtl_common.ros_convert import cloud_to_points, odometry, points_to_cloud, seconds_of, stamp_of  # noqa: E402
 from rtl_common.sync import TickGate  # noqa: E402
-from rtl_common.tracking import ramped  # noqa: E402
+from rtl_common.tracking import DefaultReference  # noqa: E402
 from rtl_interfaces.msg import FootContacts, TrackingError  # noqa: E402
 from rtl_sensing.cloud import CloudProcessor, load_cloud_config  # noqa: E402
 from rtl_sensing.estimator import StateEstimator, load_estimator_config  # noqa: E402
@@ -45,9 +45,9 @@ class SensingNode(Node):
         super().__init__("sensing")
         est_path = self.declare_parameter("estimator_config", "").value
         cloud_path = self.declare_parameter("cloud_config", "").value
-        self.vx_ref = float(self.declare_parameter("default_vx", 0.4).value)
-        self.wz_ref = float(self.declare_parameter("default_wz", 0.0).value)
-        self.vx_ramp_s = float(self.declare_parameter("default_vx_ramp_s", 1.0).value)
+        self.default_ref = DefaultReference(float(self.declare_parameter("default_vx", 0.4).value),
+                                            float(self.declare_parameter("default_wz", 0.0).value),
+                                            float(self.declare_parameter("default_vx_ramp_s", 1.0).value))
         self.period = float(self.declare_parameter("control_period", 0.02).value)
         # Wall seconds to wait, at a tick, for the IMU sample stamped at that tick while the IMU is
         # live (one within the last two ticks): the correction then always follows the same
@@ -123,7 +123,7 @@ class SensingNode(Node):
             self._log_throttled(f"leg correction skipped: {self.estimator.last_reason}")
         est = self.estimator.estimate()
         ref = inputs.get("reference")
-        vx, wz = (ref.twist.linear.x, ref.twist.angular.z) if ref is not None else (ramped(self.vx_ref, t, self.vx_ramp_s), self.wz_ref)
+        vx, wz = (ref.twist.linear.x, ref.twist.angular.z) if ref is not None else self.default_ref.at(t)
         e, s_d = est.error(vx, wz)
         odom = odometry(t, est.position, est.quat_wxyz, est.v_world, est.w_body)
         cov = np.zeros((6, 6))
