@@ -50,7 +50,9 @@ def _graph_run() -> dict[int, tuple[np.ndarray, str]]:
         pause = p.create_client(SetBool, "/sim/pause")
         assert p.spin_until(lambda: pause.service_is_ready() and p.count_publishers("/locomotion/student/action") >= 1
                             and p.count_publishers("/locomotion/action") >= 1
-                            and p.count_publishers("/joint_commands") >= 1, 60.0, procs), "graph did not come up"
+                            and p.count_publishers("/joint_commands") >= 1
+                            and p.count_publishers("/locomotion/status") >= 1, 60.0, procs), "graph did not come up"
+        p.spin_for(1.0)                # let the coordinator's writer match this probe's reader too
         pause.call_async(SetBool.Request(data=False))
         status = p.msgs["/locomotion/status"]
         assert p.spin_until(lambda: status and seconds_of(status[-1].header.stamp) >= SECONDS - 0.02, 240.0, procs)
