@@ -21,11 +21,16 @@ class NodeProcess:
 
     def __init__(self, name: str, module: str, params: dict[str, object] | None = None,
                  env: dict[str, str] | None = None, log: IO[str] | Path | None = None,
-                 extra_args: Sequence[str] = ()) -> None:
+                 extra_args: Sequence[str] = (), remaps: dict[str, str] | None = None,
+                 prefix: Sequence[str] = ()) -> None:
+        """``remaps``: topic remappings ``{from: to}`` (``-r from:=to``); ``prefix``: a wrapper command
+        that execs the node (e.g. ``ip netns exec NS``), so the PID stays the node's."""
         self.name = name
-        args = [sys.executable, "-m", module, *extra_args]
-        if params:
-            args += ["--ros-args"] + [a for k, v in params.items() for a in ("-p", f"{k}:={_ros_value(v)}")]
+        args = [*prefix, sys.executable, "-m", module, *extra_args]
+        ros_args = [a for k, v in (params or {}).items() for a in ("-p", f"{k}:={_ros_value(v)}")]
+        ros_args += [a for k, v in (remaps or {}).items() for a in ("-r", f"{k}:={v}")]
+        if ros_args:
+            args += ["--ros-args", *ros_args]
         self.args = args
         self._log_path = log if isinstance(log, Path) else None
         self._sink = log if log is not None and not isinstance(log, Path) else None
