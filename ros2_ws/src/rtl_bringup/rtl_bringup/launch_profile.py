@@ -21,14 +21,16 @@ TAKES = ("world", "seed", "mode", "log_dir")
 
 @dataclass
 class NodeSpec:
-    """One node process: ``python -m module --ros-args -p k:=v ...``."""
+    """One node process: ``python -m module --ros-args -p k:=v ... -r from:=to ...``."""
 
     name: str = spec(doc="process name (log prefix)")
     module: str = spec(doc="Python module with a main(), e.g. rtl_sim_bridge.bridge_node")
     params: dict[str, Any] = spec(default_factory=dict, doc="ROS parameters")
     takes: list[str] = spec(default_factory=list, doc="profile keys injected as parameters: world, seed, mode; "
                                                                 "log_dir = <output_dir>/<run stamp>-<node name>")
-    required: bool = spec(True, doc="its death stops the launch (non-zero exit)")
+    required: bool = spec(True, doc="its death stops the launch (non-zero exit); false: logged, the rest runs on")
+    remaps: dict[str, str] = spec(default_factory=dict, doc="topic remappings {from: to} (e.g. to put a fault "
+                                                            "relay between a node and its consumers)")
 
 
 @dataclass

@@ -107,7 +107,7 @@ class Monitor:
 
 
 class Launch:
-    def __init__(self, profile: Any, profile_path: Path, log: Any = sys.stdout) -> None:
+    def __init__(self, profile: Any, profile_path: Path, log: Any = sys.stdout, progress_s: float = 10.0) -> None:
         from rtl_common.processes import NodeProcess
 
         self.NodeProcess = NodeProcess
@@ -118,6 +118,8 @@ class Launch:
         self.recorder: Any = None
         self.stop_requested = ""
         self.bag_dir: Path | None = None
+        self.progress_s = max(0.0, float(progress_s))   # wall s between "sim time" lines (0: none)
+        self.lost: list[str] = []        # optional nodes (and the recorder) that exited after arming
 
     def say(self, text: str) -> None:
         print(f"[launch] {text}", file=self.log, flush=True)
@@ -129,7 +131,7 @@ class Launch:
             params = p.node_params(spec, stamp)
             if spec.module == "rtl_locomotion.leg_controller_node" and p.arm:
                 params.setdefault("armed", False)
-            self.procs.append(self.NodeProcess(spec.name, spec.module, params, log=self.log))
+            self.procs.append(self.NodeProcess(spec.name, spec.module, params, log=self.log, remaps=spec.remaps))
             self.say(f"started {spec.name} (pid {self.procs[-1].pid}): python -m {spec.module}")
         if p.record:
             if importlib.util.find_spec("rtl_bringup.recorder_node") is None:
@@ -140,12 +142,31 @@ class Launch:
                                              {"output": str(self.bag_dir)}, log=self.log)
             self.say(f"started recorder (pid {self.recorder.pid}) -> {self.bag_dir}")
 
-    def dead_child(self) -> Any:
+    def dead_child(self, armed: bool = False) -> Any:
+        """The first required node that has exited (the recorder counts until the robot is armed)."""
         required = {s.name for s in self.profile.nodes if s.required}
-        for proc in self.procs + ([self.recorder] if self.recorder else []):
-            if not proc.alive() and (proc.name in required or proc is self.recorder):
+        for proc in self.procs + ([self.recorder] if self.recorder and not armed else []):
+            if not proc.alive() and proc.name in required | ({"recorder"} if proc is self.recorder else set()):
                 return proc
         return None
+
+    def end_code(self) -> int:
+        """Exit code of a run that ended as planned: 1 if the recording was cut short (data lost)."""
+        return EXIT_CHILD_DIED if "recorder" in self.lost else EXIT_OK
+
+    def report_lost(self, sim_time: float) -> None:
+        """Name, once each, an optional node or the recorder that exited while the robot walks on."""
+        required = {s.name for s in self.profile.nodes if s.required}
+        for proc in self.procs + ([self.recorder] if self.recorder else []):
+            if proc.alive() or proc.name in self.lost or (proc.name in required and proc is not self.recorder):
+                continue
+            self.lost.append(proc.name)
+            if proc is self.recorder:
+                self.say(f"recorder exited with code {proc.proc.returncode} at sim time {sim_time:.2f} s: "
+                         f"recording stopped; the bag up to then is readable ({self.bag_dir}); the robot runs on")
+            else:
+                self.say(f"{proc.name} (optional) exited with code {proc.proc.returncode} at sim time "
+                         f"{sim_time:.2f} s: the graph runs on without it")
 
     def health(self, mon: Monitor) -> bool:
         h = self.profile.health
@@ -211,21 +232,26 @@ class Launch:
             if p.arm:
                 ok = res is not None and res.success
                 self.say(f"armed at sim time {t_armed:.2f} s" if ok else "could not arm the leg controller")
+            next_report = time.monotonic() + self.progress_s
             while True:
-                mon.spin(0.1)
-                dead = self.dead_child()
+                mon.spin(0.1 if not self.progress_s else min(0.1, self.progress_s))
+                if self.progress_s and time.monotonic() >= next_report:
+                    next_report = time.monotonic() + self.progress_s
+                    self.say(f"sim time {mon.sim_time:.2f} s ({mon.sim_time - t_armed:.1f} s since arming)")
+                self.report_lost(mon.sim_time)
+                dead = self.dead_child(armed=True)
                 if dead is not None:
                     self.say(f"{dead.name} exited with code {dead.proc.returncode}: stopping safely")
                     return EXIT_CHILD_DIED
                 if self.stop_requested:
                     self.say(f"{self.stop_requested}: stopping")
-                    return EXIT_OK
+                    return self.end_code()
                 if p.duration_s and mon.sim_time - t_armed >= p.duration_s:
                     self.say(f"ran {p.duration_s:g} s of sim time: stopping")
-                    return EXIT_OK
+                    return self.end_code()
                 if p.stop_when_done and mon.done:
                     self.say(f"course done at sim time {mon.sim_time:.2f} s: stopping")
-                    return EXIT_OK
+                    return self.end_code()
         finally:
             mon.close()
             codes = self.stop()
@@ -245,7 +271,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--duration", type=float, help="sim seconds to run after arming (0: until stopped)")
     parser.add_argument("--no-record", action="store_true", help="do not start the recorder")
     parser.add_argument("--output-dir", help="where bags go (<dir>/<timestamp>/); default: the profile's")
+    parser.add_argument("--progress", type=float, default=10.0, metavar="S",
+                        help="print the sim time every S wall seconds while running (0: never; default 10)")
     args = parser.parse_args(argv)
+    if not (args.progress >= 0.0):
+        parser.error("--progress must be >= 0")
     overrides: dict[str, Any] = {k: v for k, v in (("world", args.world), ("seed", args.seed), ("mode", args.mode),
                                                     ("duration_s", args.duration),
                                                     ("output_dir", args.output_dir)) if v is not None}
@@ -257,7 +287,7 @@ def main(argv: list[str] | None = None) -> int:
     except ConfigError as err:
         print(f"rtl launch: {err}", file=sys.stderr)
         return EXIT_CONFIG
-    launch = Launch(profile, path)
+    launch = Launch(profile, path, progress_s=args.progress)
 
     def on_signal(signum: int, _frame: Any) -> None:
         launch.stop_requested = signal.Signals(signum).name

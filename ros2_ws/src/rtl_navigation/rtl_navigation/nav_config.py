@@ -31,6 +31,8 @@ class MapConfig:
     min_points_per_cell: int = spec(1, ge=1, le=1000, doc="points needed before a cell counts as known")
     max_age_s: float = spec(0.5, gt=0.0, le=10.0, doc="a cloud older than this is not fused, s")
     future_tolerance_s: float = spec(0.1, ge=0.0, le=1.0, doc="a cloud stamped later than now + this is not fused, s")
+    blind_after_s: float = spec(1.0, ge=0.0, le=60.0,
+                                doc="stop (status 'blind') once the newest fused cloud is older than this; 0 = never, s")
 
     def validate(self) -> None:
         for name in ("x_range", "y_range"):

@@ -108,7 +108,7 @@ class NavigationNode(Node):
         if t < self._last_plan + self.period - 1e-6:
             self._publish_reference(msg.header.stamp)
             return
-        if self.cloud_period and self._last_cloud < t - 1e-6 and self._is_cloud_tick(t):
+        if self.cloud_period and self._last_cloud < t - 1e-6 and self._is_cloud_tick(t) and not self.nav.blind(t):
             # Plan on the cloud of this very tick (deterministic in lockstep): wait for it briefly.
             self._waiting = (msg, time.monotonic())
             return

@@ -11,7 +11,9 @@ Decisions per step, in order:
    obstacle -> snapped (``goal_snapped``, logged) or ``unreachable``;
 3. robot not connected to the goal -> ``unreachable``: stop and report (or skip the waypoint
    after ``waypoints.skip_unreachable_after_s``, if set);
-4. plan: ``ok`` / ``escaping`` (robot inside an inflated obstacle) / ``blocked`` (stop).
+4. no cloud fused for ``map.blind_after_s`` (after the first one) -> ``blind``: stop until clouds
+   come back (the map alone does not show what the robot walks into);
+5. plan: ``ok`` / ``escaping`` (robot inside an inflated obstacle) / ``blocked`` (stop).
 """
 from __future__ import annotations
 
@@ -46,13 +48,22 @@ class Navigator:
         self._cache_key: tuple | None = None
         self._costmap: CostMapResult | None = None
         self.costmap_builds = 0
+        self.last_cloud: float | None = None      # stamp of the newest fused cloud (s)
 
     def add_cloud(self, points_world: np.ndarray, stamp: float, now: float,
                   robot_xy: tuple[float, float] | None = None) -> MapUpdate:
         """Fuse a world-frame cloud (rolling window follows ``robot_xy`` when enabled)."""
         if robot_xy is not None:
             self.map.follow(*robot_xy)
-        return self.map.update(points_world, stamp, now)
+        upd = self.map.update(points_world, stamp, now)
+        if getattr(upd, "status", "ok") == "ok":
+            self.last_cloud = stamp if self.last_cloud is None else max(self.last_cloud, stamp)
+        return upd
+
+    def blind(self, stamp: float) -> bool:
+        """True once a cloud was fused and none since ``map.blind_after_s`` before ``stamp``."""
+        limit = self.cfg.map.blind_after_s
+        return limit > 0.0 and self.last_cloud is not None and stamp - self.last_cloud > limit + 1e-9
 
     def costmap_for(self, grid_fn: Callable[[], OccupancyGridData], goal: tuple[float, float],
                     key: tuple) -> CostMapResult:
@@ -76,6 +87,10 @@ class Navigator:
             return NavStep(plan, progress, self._costmap, "done", plan.reason)
         goal = progress.goal
         assert goal is not None
+        if grid is None and self.blind(stamp):
+            why = f"no point cloud fused for {stamp - self.last_cloud:.2f} s (> {self.cfg.map.blind_after_s:g} s): stopping"
+            plan = self.planner.stop(stamp, "blind", why, pose)
+            return NavStep(plan, progress, self._costmap, "blind", why)
         if grid is None:
             cm = self.costmap_for(self.map.occupancy, goal, ("own", self.map.updates, self.map.origin, goal))
         else:

@@ -36,6 +36,9 @@ from rtl_navigation.costmap import CostMapResult
 from rtl_navigation.nav_config import PlannerConfig
 
 
+BRAKING_STOPS = ("done", "blind")   # planned stops: vx brakes at vx_rate_limit (others stop at once)
+
+
 @dataclass
 class PlanResult:
     """One planning cycle's reference. ``path``: (P, 3) poses (x m, y m, yaw rad) in ``odom``."""
@@ -129,10 +132,11 @@ class SplinePlanner:
 
     def stop(self, stamp: float, status: str, reason: str,
              pose: tuple[float, float, float] | None = None) -> PlanResult:
-        """Stop: ``done`` brakes at ``vx_rate_limit``, any other status sets vx = 0 at once; wz ramps to 0."""
+        """Stop: ``done`` and ``blind`` brake at ``vx_rate_limit``, any other status sets vx = 0 at once;
+        wz ramps to 0."""
         dt = self._dt(stamp)
         wz = self.limiter.step(0.0, dt)
-        if status == "done":
+        if status in BRAKING_STOPS:
             vx = self.vx_limiter.step(0.0, dt)
         else:
             vx = 0.0

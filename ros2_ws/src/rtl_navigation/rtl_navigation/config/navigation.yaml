@@ -14,6 +14,7 @@ map:                          # BEV height grid and occupancy (bev_map.py)
   inflation_radius: 0.20      # m, obstacles grown by the robot's half width
   min_points_per_cell: 1      # points before a cell counts as known
   max_age_s: 0.5              # s, older clouds are not fused (map kept)
+  blind_after_s: 1.0          # s, stop (status 'blind') while the newest fused cloud is older (camera dead); 0 = never
   future_tolerance_s: 0.1     # s, clouds stamped later than now + this are not fused (topics of one
                               # tick may arrive in any order: a cloud can lead the clock by a tick)
 
