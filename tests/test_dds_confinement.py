@@ -140,3 +140,116 @@ def test_no_dds_packet_leaves_loopback() -> None:
         time.sleep(0.3)
     assert replies > 20
     assert not sniff.hits(), f"DDS traffic off loopback: {sniff.hits()[:5]}"
+
+
+# ---- multi-host opt-in: RTL_DDS_INTERFACES / RTL_DDS_PEERS ------------------------------------
+
+_NS = {"p": "http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles"}
+
+
+def _multi_host(extra: dict[str, str] | None = None) -> tuple[dict[str, str], "object"]:
+    import xml.etree.ElementTree as ET
+
+    env = {"HOME": "/tmp/rtl-home-test", "RTL_DDS_INTERFACES": "198.18.0.1", "RTL_DDS_PEERS": "198.18.0.2, 198.18.0.6",
+           **(extra or {})}
+    dds.confine(env)
+    return env, ET.parse(env["FASTRTPS_DEFAULT_PROFILES_FILE"]).getroot()
+
+
+def _addresses_under(root: "object", path: str) -> list[str]:
+    return [a.text for a in root.findall(path + "//p:address", _NS)]
+
+
+def test_multi_host_profile_whitelists_only_the_given_addresses() -> None:
+    env, root = _multi_host()
+    assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "SUBNET"   # rmw_fastrtps then leaves discovery to the profile
+    assert env["RMW_IMPLEMENTATION"] == "rmw_fastrtps_cpp"
+    path = Path(env["FASTRTPS_DEFAULT_PROFILES_FILE"])
+    assert path.parent.name == "rtl_dds" and path != dds.LOOPBACK_PROFILE
+    udp = [d for d in root.findall(".//p:transport_descriptor", _NS) if d.findtext("p:type", namespaces=_NS) == "UDPv4"]
+    assert len(udp) == 1
+    assert [a.text for a in udp[0].findall("p:interfaceWhiteList/p:address", _NS)] == ["198.18.0.1"]
+    assert int(udp[0].findtext("p:maxInitialPeersRange", namespaces=_NS)) >= 16   # a robot host runs > 4 nodes
+    part = root.find("p:participant", _NS)
+    assert part.get("is_default_profile") == "true"
+    rtps = part.find("p:rtps", _NS)
+    assert rtps.findtext("p:useBuiltinTransports", namespaces=_NS) == "false"
+    used = [t.text for t in rtps.findall("p:userTransports/p:transport_id", _NS)]
+    assert udp[0].findtext("p:transport_id", namespaces=_NS) in used and "rtl_shm" in used
+    builtin = rtps.find("p:builtin", _NS)
+    # unicast only: a unicast metatraffic locator and no multicast one keeps Fast DDS off 239.255.0.1
+    assert builtin.find("p:metatrafficMulticastLocatorList", _NS) is None
+    assert _addresses_under(builtin, "p:metatrafficUnicastLocatorList") == ["198.18.0.1"]
+    assert _addresses_under(builtin, "p:initialPeersList") == ["198.18.0.2", "198.18.0.6", "198.18.0.1"]
+    assert _addresses_under(rtps, "p:defaultUnicastLocatorList") == ["198.18.0.1"]
+    text = path.read_text()
+    assert "127.0.0.1" not in text and "239.255" not in text
+
+
+def test_multi_host_profile_options_and_repeat_calls() -> None:
+    env, root = _multi_host({"RTL_DDS_SHM": "0", "RTL_DDS_INTERFACES": "198.18.0.1,198.18.0.5,198.18.0.1"})
+    assert [d.findtext("p:type", namespaces=_NS) for d in root.findall(".//p:transport_descriptor", _NS)] == ["UDPv4"]
+    assert _addresses_under(root, ".//p:interfaceWhiteList") == ["198.18.0.1", "198.18.0.5"]   # duplicates once
+    again, _ = _multi_host({"RTL_DDS_SHM": "0", "RTL_DDS_INTERFACES": "198.18.0.1,198.18.0.5,198.18.0.1"})
+    assert again["FASTRTPS_DEFAULT_PROFILES_FILE"] == env["FASTRTPS_DEFAULT_PROFILES_FILE"]   # same options, same file
+    other, _ = _multi_host()
+    assert other["FASTRTPS_DEFAULT_PROFILES_FILE"] != env["FASTRTPS_DEFAULT_PROFILES_FILE"]
+    ranged, _ = _multi_host({"RTL_DDS_RANGE": "LOCALHOST"})
+    assert ranged["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
+    interfaces_only = {"RTL_DDS_INTERFACES": "198.18.0.1"}
+    dds.confine(interfaces_only)   # no peers: this host only answers the others' discovery
+    assert "198.18.0.1" in Path(interfaces_only["FASTRTPS_DEFAULT_PROFILES_FILE"]).read_text()
+    # the child-process helper carries the opt-in too
+    opt_in = {"RTL_DDS_INTERFACES": "198.18.0.1", "RTL_DDS_PEERS": "198.18.0.2, 198.18.0.6"}
+    child = dds.confined_env(opt_in, domain_id=9)
+    assert child["FASTRTPS_DEFAULT_PROFILES_FILE"] == other["FASTRTPS_DEFAULT_PROFILES_FILE"]
+    assert child["ROS_DOMAIN_ID"] == "9" and child["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "SUBNET"
+    assert "FASTRTPS_DEFAULT_PROFILES_FILE" not in opt_in   # the base is copied, not changed
+
+
+@pytest.mark.parametrize("env,var", [
+    ({"RTL_DDS_INTERFACES": "198.18.0.300"}, "RTL_DDS_INTERFACES"),
+    ({"RTL_DDS_INTERFACES": "robot.local"}, "RTL_DDS_INTERFACES"),
+    ({"RTL_DDS_INTERFACES": "198.18.0.1", "RTL_DDS_PEERS": "198.18.0.2,1.2.3"}, "RTL_DDS_PEERS"),
+    ({"RTL_DDS_INTERFACES": "0.0.0.0"}, "RTL_DDS_INTERFACES"),
+    ({"RTL_DDS_INTERFACES": "198.18.0.1", "RTL_DDS_PEERS": "239.255.0.1"}, "RTL_DDS_PEERS"),
+    ({"RTL_DDS_PEERS": "198.18.0.2"}, "RTL_DDS_INTERFACES"),
+    ({"RTL_DDS_INTERFACES": " , "}, "RTL_DDS_INTERFACES"),
+    ({"RTL_DDS_INTERFACES": "198.18.0.1", "RTL_DDS_SHM": "yes"}, "RTL_DDS_SHM"),
+    ({"RTL_DDS_INTERFACES": "198.18.0.1", "RTL_DDS_PROFILE": str(dds.LOOPBACK_PROFILE)}, "RTL_DDS_PROFILE"),
+])
+def test_bad_multi_host_setting_is_one_clear_error(env: dict[str, str], var: str) -> None:
+    with pytest.raises(dds.DDSConfigError) as info:
+        dds.confine(dict(env))
+    msg = str(info.value)
+    assert var in msg and "\n" not in msg, msg
+
+
+def test_bad_multi_host_setting_stops_a_process_with_one_line() -> None:
+    import subprocess
+    import sys
+
+    env = {k: v for k, v in os.environ.items() if not k.startswith("RTL_DDS_")}
+    env["RTL_DDS_INTERFACES"] = "198.18.0.999"
+    run = subprocess.run([sys.executable, "-c", "from rtl_common.dds import confine; confine(); print('started')"],
+                         env=env, capture_output=True, text=True, timeout=60)
+    assert run.returncode == 2 and "started" not in run.stdout
+    lines = run.stderr.strip().splitlines()
+    assert len(lines) == 1 and "RTL_DDS_INTERFACES" in lines[0] and "198.18.0.999" in lines[0], run.stderr
+
+
+def test_multi_host_opt_in_after_rclpy_import_is_refused(monkeypatch: pytest.MonkeyPatch) -> None:
+    import rclpy  # noqa: F401  (ros_graph imported it already: the participant would keep the old profile)
+
+    monkeypatch.setenv("RTL_DDS_INTERFACES", "198.18.0.1")
+    monkeypatch.setenv("RTL_DDS_PEERS", "198.18.0.2")
+    with pytest.raises(RuntimeError, match="before rclpy is imported"):
+        dds.confine()
+    assert os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"   # nothing was changed
+
+
+def test_default_confinement_ignores_empty_opt_in_variables() -> None:
+    env = {"RTL_DDS_INTERFACES": "", "RTL_DDS_PEERS": "  "}
+    dds.confine(env)
+    assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
+    assert Path(env["FASTRTPS_DEFAULT_PROFILES_FILE"]) == dds.LOOPBACK_PROFILE

@@ -10,31 +10,166 @@ Call :func:`confine` before ``rclpy`` is imported (every entry point of the proj
 * ``RMW_IMPLEMENTATION=rmw_fastrtps_cpp``;
 * ``ROS_LOG_DIR`` (rclpy needs it, or ``HOME``, to start) to ``~/.ros/log`` or a temp dir.
 
-Multi-host use is an explicit opt-in: ``RTL_DDS_PROFILE=/path/to/profile.xml`` replaces the
-profile (e.g. one whitelisting a dedicated interface) and ``RTL_DDS_RANGE`` the discovery range.
+Multi-host use is an explicit opt-in, in one of two ways (see docs/distributed.md):
+
+* ``RTL_DDS_INTERFACES=198.18.0.1`` (comma list of this host's addresses DDS may use) and
+  ``RTL_DDS_PEERS=198.18.0.2`` (comma list of the other hosts' addresses): :func:`confine` writes a
+  Fast DDS profile (:func:`multi_host_profile`) to ``<tmp>/rtl_dds/`` and uses it: UDPv4
+  whitelisted to exactly those local addresses, builtin transports off, no multicast locator
+  (discovery is unicast: the peers and this host's own addresses are the initial peers), and
+  shared memory for the processes of this host unless ``RTL_DDS_SHM=0``. The discovery range
+  becomes ``SUBNET``, which Jazzy's rmw_fastrtps leaves to the profile (``LOCALHOST`` would add
+  127.0.0.1 as a peer and a catch-all unicast locator to it).
+* ``RTL_DDS_PROFILE=/path/to/profile.xml`` replaces the profile with a hand-written one.
+
+``RTL_DDS_RANGE`` overrides the discovery range in both cases.
 """
 from __future__ import annotations
 
+import hashlib
+import ipaddress
 import os
 import sys
 import tempfile
 from pathlib import Path
 
 LOOPBACK_PROFILE = Path(__file__).with_name("fastdds_loopback.xml")
+# Participants per host that unicast discovery reaches: Fast DDS pings the ports of participant ids
+# 0 .. maxInitialPeersRange-1 on each initial peer (default 4; a robot host runs more nodes than that).
+MAX_PARTICIPANTS_PER_HOST = 32
+
+
+class DDSConfigError(RuntimeError):
+    """A bad multi-host opt-in (``RTL_DDS_*``); the message is one line naming the variable."""
+
+
+def _addresses(var: str, value: str) -> list[str]:
+    """The IPv4 unicast addresses of a comma list (``var`` names it in errors), in order, once each."""
+    out: list[str] = []
+    for item in (part.strip() for part in value.split(",")):
+        if not item:
+            continue
+        try:
+            addr = ipaddress.IPv4Address(item)
+        except ValueError:
+            raise DDSConfigError(f"{var}: '{item}' is not an IPv4 address "
+                                 f"(want a comma list such as 198.18.0.1,198.18.0.5)") from None
+        if addr.is_multicast or addr.is_unspecified or addr == ipaddress.IPv4Address("255.255.255.255"):
+            raise DDSConfigError(f"{var}: '{item}' is not a unicast host address (multicast, 0.0.0.0 and "
+                                 f"broadcast would open DDS to every interface)")
+        if str(addr) not in out:
+            out.append(str(addr))
+    return out
+
+
+def _locators(tag: str, addresses: list[str], indent: str) -> str:
+    inner = "".join(f"{indent}  <locator><udpv4><address>{a}</address></udpv4></locator>\n" for a in addresses)
+    return f"{indent}<{tag}>\n{inner}{indent}</{tag}>\n"
+
+
+def multi_host_profile(interfaces: list[str], peers: list[str], shm: bool = True) -> str:
+    """Fast DDS 2.14 XML: UDPv4 on ``interfaces`` only (plus shared memory if ``shm``), builtin
+    transports off, unicast-only discovery with ``peers`` and ``interfaces`` as initial peers."""
+    if not interfaces:
+        raise DDSConfigError("RTL_DDS_INTERFACES: no address given")
+    whitelist = "".join(f"        <address>{a}</address>\n" for a in interfaces)
+    shm_descriptor = ("    <transport_descriptor>\n      <transport_id>rtl_shm</transport_id>\n"
+                      "      <type>SHM</type>\n    </transport_descriptor>\n") if shm else ""
+    shm_use = "        <transport_id>rtl_shm</transport_id>\n" if shm else ""
+    return f"""<?xml version="1.0" encoding="UTF-8"?>
+<!--
+  Multi-host Fast DDS profile written by rtl_common.dds from RTL_DDS_INTERFACES={",".join(interfaces)}
+  RTL_DDS_PEERS={",".join(peers)} RTL_DDS_SHM={int(shm)}. UDPv4 only on the listed local addresses,
+  no builtin transports, no multicast locator: discovery is unicast to the initial peers (the other
+  hosts and this host's own addresses, for the processes of this host).
+-->
+<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
+  <transport_descriptors>
+    <transport_descriptor>
+      <transport_id>rtl_udp_multihost</transport_id>
+      <type>UDPv4</type>
+      <maxInitialPeersRange>{MAX_PARTICIPANTS_PER_HOST}</maxInitialPeersRange>
+      <interfaceWhiteList>
+{whitelist}      </interfaceWhiteList>
+    </transport_descriptor>
+{shm_descriptor}  </transport_descriptors>
+  <participant profile_name="rtl_multihost_participant" is_default_profile="true">
+    <rtps>
+      <useBuiltinTransports>false</useBuiltinTransports>
+      <userTransports>
+        <transport_id>rtl_udp_multihost</transport_id>
+{shm_use}      </userTransports>
+      <builtin>
+        <discovery_config>
+          <initialAnnouncements>
+            <count>20</count>
+            <period>
+              <sec>0</sec>
+              <nanosec>100000000</nanosec>
+            </period>
+          </initialAnnouncements>
+        </discovery_config>
+{_locators("metatrafficUnicastLocatorList", interfaces, "        ")}\
+{_locators("initialPeersList", peers + [a for a in interfaces if a not in peers], "        ")}\
+      </builtin>
+{_locators("defaultUnicastLocatorList", interfaces, "      ")}\
+    </rtps>
+  </participant>
+</profiles>
+"""
+
+
+def _write_profile(text: str) -> Path:
+    """``text`` in ``<tmp>/rtl_dds/``, named by its hash (same options, same file), written atomically."""
+    folder = Path(tempfile.gettempdir()) / "rtl_dds"
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / f"fastdds_multihost_{hashlib.sha256(text.encode()).hexdigest()[:16]}.xml"
+    if not path.is_file() or path.read_text() != text:
+        tmp = path.with_suffix(f".{os.getpid()}.tmp")
+        tmp.write_text(text)
+        os.replace(tmp, path)
+    return path
+
+
+def _profile_and_range(env: "os._Environ[str] | dict[str, str]") -> tuple[str, str]:
+    """The profile file and discovery range the opt-in variables in ``env`` ask for."""
+    interfaces = env.get("RTL_DDS_INTERFACES", "").strip()
+    peers = env.get("RTL_DDS_PEERS", "").strip()
+    if interfaces or peers:
+        if env.get("RTL_DDS_PROFILE"):
+            raise DDSConfigError("RTL_DDS_PROFILE and RTL_DDS_INTERFACES/RTL_DDS_PEERS exclude each other: set one")
+        local = _addresses("RTL_DDS_INTERFACES", interfaces)
+        if not local:
+            raise DDSConfigError("RTL_DDS_PEERS needs RTL_DDS_INTERFACES (this host's addresses DDS may use)")
+        shm = env.get("RTL_DDS_SHM", "1").strip()
+        if shm not in ("0", "1"):
+            raise DDSConfigError(f"RTL_DDS_SHM: '{shm}' must be 0 or 1")
+        text = multi_host_profile(local, _addresses("RTL_DDS_PEERS", peers), shm == "1")
+        return str(_write_profile(text)), env.get("RTL_DDS_RANGE") or "SUBNET"
+    profile = env.get("RTL_DDS_PROFILE") or str(LOOPBACK_PROFILE)
+    if not Path(profile).is_file():
+        raise RuntimeError(f"RTL_DDS_PROFILE={profile}: no such Fast DDS profile file")
+    return profile, env.get("RTL_DDS_RANGE") or "LOCALHOST"
 
 
 def confine(environ: "os._Environ[str] | dict[str, str] | None" = None) -> dict[str, str]:
     """Set the confinement variables in ``environ`` (default ``os.environ``); return what was set.
 
     Safe to call many times. Raises RuntimeError if rclpy was imported already in this process
-    with a different, unconfined environment, since the DDS participant would then leak.
+    with a different, unconfined environment, since the DDS participant would then leak. A bad
+    multi-host opt-in raises :class:`DDSConfigError`; for this process's own environment (a node
+    or tool starting) it prints that one line to stderr and exits with status 2 instead.
     """
     env = os.environ if environ is None else environ
-    profile = env.get("RTL_DDS_PROFILE") or str(LOOPBACK_PROFILE)
-    if not Path(profile).is_file():
-        raise RuntimeError(f"RTL_DDS_PROFILE={profile}: no such Fast DDS profile file")
+    try:
+        profile, discovery_range = _profile_and_range(env)
+    except DDSConfigError as err:
+        if environ is not None:
+            raise
+        print(f"rtl: bad DDS setting: {err}", file=sys.stderr, flush=True)
+        raise SystemExit(2) from None
     wanted = {
-        "ROS_AUTOMATIC_DISCOVERY_RANGE": env.get("RTL_DDS_RANGE") or "LOCALHOST",
+        "ROS_AUTOMATIC_DISCOVERY_RANGE": discovery_range,
         "FASTRTPS_DEFAULT_PROFILES_FILE": profile,
         "RMW_IMPLEMENTATION": "rmw_fastrtps_cpp",
     }
