@@ -171,6 +171,8 @@ class Readback:
     clock: np.ndarray              # /clock stamps, s
     counts: dict[str, int]
     nav_status: list[tuple[float, str, str]]
+    teacher_levels: list[str]
+    errors: np.ndarray             # (n, 10) e of each decision
 
     def fall_time(self) -> float | None:
         from rtl_bringup.metrics import detect_fall
@@ -200,7 +202,7 @@ def read_run(bag: Path, world: str = "wild", seed: int = 0) -> Readback:
     from rtl_sim_bridge.world import generate_world, load_world_config
 
     classes: dict[str, Any] = {}
-    odom, status, clock, nav = [], [], [], []
+    odom, status, clock, nav, levels = [], [], [], [], []
     for topic, type_name, data, _ in iter_messages(bag):
         cls = classes.setdefault(type_name, message_class(type_name))
         msg = deserialize_message(data, cls)
@@ -210,6 +212,9 @@ def read_run(bag: Path, world: str = "wild", seed: int = 0) -> Readback:
             status.append(msg)
         elif topic == "/clock":
             clock.append(seconds_of(msg.clock))
+        elif topic == "/locomotion/teacher/patch":
+            if msg.patch_active:
+                levels.append(msg.level)
         elif topic == "/nav/status":
             nav.append((seconds_of(msg.header.stamp), msg.status, msg.reason))
     wcfg = load_world_config(world)
@@ -228,20 +233,40 @@ def read_run(bag: Path, world: str = "wild", seed: int = 0) -> Readback:
                     applied=np.array([accel_to_array(s.applied_action) for s in status]).reshape(-1, 6),
                     teacher=np.array([accel_to_array(s.teacher_action) for s in status]).reshape(-1, 6),
                     certified=np.array([s.certified for s in status], dtype=bool), clock=np.array(clock),
-                    counts={k: v["count"] for k, v in meta["topics"].items()}, nav_status=nav)
+                    counts={k: v["count"] for k, v in meta["topics"].items()}, nav_status=nav,
+                    teacher_levels=levels, errors=np.array([list(s.e) for s in status]).reshape(-1, 10))
 
 
-def assert_common(run: Run, rb: Readback, t_fault: float, want_reasons: tuple[str, ...]) -> None:
-    """Every case: ran to the end, no fall, the fault named by the coordinator, the bag complete."""
+def assert_common(run: Run, rb: Readback, t_fault: float, want_reasons: tuple[str, ...],
+                  status_gap_s: float = 0.0) -> None:
+    """Every case: ran to the end, no fall, the fault named by the coordinator (``want_reasons``; empty:
+    named elsewhere), the bag complete (``status_gap_s``: decisions the fault itself prevented)."""
     assert rb.fall_time() is None, f"fell at {rb.fall_time()} s\n{run.tail()}"
     assert rb.clock.size and rb.clock[-1] >= rb.armed_at + DURATION_S - 0.5, (rb.clock[-1:], run.tail())
     after = rb.reasons_after(t_fault)
     named = [r for r in after if any(w in r for w in want_reasons)]
-    assert named, f"no tick after {t_fault} s names {want_reasons}: {sorted(set(after))}"
+    assert named or not want_reasons, f"no tick after {t_fault} s names {want_reasons}: {sorted(set(after))}"
     assert np.all(np.isfinite(rb.applied)), "a non-finite action was applied"
     assert np.all(np.abs(rb.applied[:, :3]) <= 10.0 + 1e-6) and np.all(np.abs(rb.applied[:, 3:]) <= 20.0 + 1e-6)
     # the bag: no gap in /clock (lockstep: one stamp per 20 ms tick), one status per tick once armed
     gaps = np.diff(rb.clock)
     assert np.all(gaps > 0) and gaps.max() < 0.0201, f"/clock gaps up to {gaps.max():.3f} s"
     armed = rb.status_t[rb.status_t >= rb.armed_at]
-    assert np.all(np.diff(armed) < 0.0201 + 1e-9), f"status gaps up to {np.diff(armed).max():.3f} s"
+    gap = float(np.diff(armed).max())
+    if gap >= 0.0201 + status_gap_s and run.coordinator_log is not None:
+        own = read_run(run.coordinator_log).status_t
+        own_gap = float(np.diff(own[own >= rb.armed_at]).max())
+        raise AssertionError(f"status gaps up to {gap:.3f} s in the bag, {own_gap:.3f} s in the coordinator's log")
+    assert gap < 0.0201 + status_gap_s + 1e-9, f"status gaps up to {gap:.3f} s"
+    print(summary(rb, t_fault))
+
+
+def summary(rb: Readback, t_fault: float) -> str:
+    """One line of numbers for the case (printed; ``pytest -s`` shows them)."""
+    armed = rb.t >= rb.armed_at
+    after = rb.status_t >= t_fault - 1e-9
+    teacher = np.isclose(rb.applied, rb.teacher, atol=1e-9).all(axis=1) & after
+    first = rb.status_t[teacher][0] - t_fault if teacher.any() else float("nan")
+    return (f"[fault case] min height {rb.height[armed].min():.3f} m, max tilt "
+            f"{np.abs(rb.rpy[armed][:, :2]).max():.3f} rad, teacher on {teacher.sum()}/{after.sum()} ticks after "
+            f"the fault, first {first * 1e3:.0f} ms after it, {sum(rb.counts.values())} messages in the bag")

@@ -216,3 +216,18 @@ def test_deterministic_given_inputs() -> None:
         f = Feed()
         runs.append([(d.mode, d.reason, tuple(d.applied)) for d in (f(e, student=a) for e, a in seq)])
     assert runs[0] == runs[1]
+
+
+def test_ticks_without_a_state_estimate_hand_the_first_tick_back_to_the_teacher() -> None:
+    f = Feed()
+    f(IN_L)
+    f(IN_L)
+    f.tick += 25                               # the estimator published nothing for 25 ticks (0.5 s)
+    d = f(IN_L)
+    assert d.reason == co.R_STATE_GAP and d.source == "teacher" and np.array_equal(d.applied, TEACHER)
+    assert d.counters["state_gaps"] == 1 and d.counters["state_gap_ticks"] == 25
+    d = f(IN_L)                                # the next tick is consecutive: the student again
+    assert d.reason == co.R_STUDENT and d.source == "student"
+    f.tick += 3
+    d = f(OUTSIDE)                             # a gap that ends outside S: the trigger, named with the gap
+    assert d.mode == "teacher" and d.reason == f"{co.R_TRIGGER_OUTSIDE}+{co.R_STATE_GAP}"

@@ -262,6 +262,7 @@ class Launch:
 
 def main(argv: list[str] | None = None) -> int:
     from rtl_bringup.launch_profile import load_profile, resolve_profile
+    from rtl_bringup.preflight import check_profile
 
     parser = argparse.ArgumentParser(prog="rtl launch", description="Start the node graph of a launch profile.")
     parser.add_argument("profile", nargs="?", help="profile name (config/profiles) or YAML path; default: default")
@@ -284,6 +285,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         path = resolve_profile(args.profile)
         profile = load_profile(str(path), overrides)
+        check_profile(profile)                  # every node's configuration, before any node starts
     except ConfigError as err:
         print(f"rtl launch: {err}", file=sys.stderr)
         return EXIT_CONFIG

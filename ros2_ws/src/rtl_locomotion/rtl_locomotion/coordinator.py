@@ -8,7 +8,8 @@
   earlier once ``e`` is well inside L. The teacher runs its own copy on the same ``e`` stream, so both
   sides agree on when a patch starts without talking to each other.
 * :class:`Coordinator` adds the student checks (missing for more than ``hold_missing_ticks``, stale,
-  non-finite, outside A: the teacher's action is applied instead) and writes a :class:`Decision`
+  non-finite, outside A: the teacher's action is applied instead; after ticks without a state estimate,
+  ``state_gap``, the teacher acts on the first tick back) and writes a :class:`Decision`
   record every tick: mode, reason, e, e'Pe, both candidates, the applied action, patch age, the
   certified flag, counters and the source of the learning transition.
 
@@ -61,6 +62,7 @@ R_REPATCH = "repatch"                         # window over, e still outside L: 
 R_HANDBACK = "handback"                       # window over, e in L
 R_EARLY = "early_handback"
 R_INVALID_STATE = "state_invalid"             # e non-finite: the teacher's (stand-still) action
+R_STATE_GAP = "state_gap"                     # ticks without a state estimate before this one: the teacher acts
 TRIGGER_REASONS = (R_TRIGGER, R_TRIGGER_OUTSIDE, R_TRIGGER_NO_PREV)
 BAD_STUDENT_REASONS = (R_MISSING, R_STALE, R_NONFINITE, R_OUTSIDE_A)
 
@@ -213,12 +215,14 @@ class Coordinator:
         self.counters: Counter[str] = Counter()
         self._last_student: np.ndarray | None = None
         self._missing = 0
+        self._last_tick: int | None = None
 
     def reset(self) -> None:
         self.schedule.reset()
         self.counters.clear()
         self._last_student = None
         self._missing = 0
+        self._last_tick = None
 
     def _student(self, t: float, action: object, stamp: float | None) -> tuple[np.ndarray | None, str]:
         """The student's action if usable, else None and the reason."""
@@ -255,8 +259,13 @@ class Coordinator:
             c[ev.reason] += 1
         student, s_reason = self._student(t, student_action, student_stamp)
         t_arr = _finite_action(teacher_action.action) if teacher_action is not None else None
+        gap = 0 if self._last_tick is None else int(tick) - self._last_tick - 1
+        self._last_tick = int(tick)
+        if gap > 0:                      # the estimator skipped ticks: when in doubt, the teacher acts
+            c["state_gaps"] += 1
+            c["state_gap_ticks"] += gap
 
-        use_teacher = ev.mode == MODE_TEACHER or ev.reason == R_INVALID_STATE or student is None
+        use_teacher = ev.mode == MODE_TEACHER or ev.reason == R_INVALID_STATE or student is None or gap > 0
         if ev.mode == MODE_TEACHER:
             reason = ev.reason
         elif ev.reason == R_INVALID_STATE:
@@ -269,6 +278,8 @@ class Coordinator:
                 c[R_HELD] += 1
         if ev.reason in (R_HANDBACK, R_EARLY) and not use_teacher:
             reason = f"{ev.reason}+{s_reason}" if s_reason != R_STUDENT else ev.reason
+        if gap > 0:
+            reason = R_STATE_GAP if reason in (R_STUDENT, R_HANDBACK, R_EARLY) else f"{reason}+{R_STATE_GAP}"
 
         certified = False
         if use_teacher:

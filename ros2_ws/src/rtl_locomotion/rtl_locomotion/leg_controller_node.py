@@ -10,7 +10,9 @@ over the first ``default_vx_ramp_s`` s of sim time). It publishes
 realise), `/locomotion/model_action`, and `/locomotion/leg_controller/diagnostics`.
 
 A non-finite, wrongly shaped, out-of-set, missing or stale action is never executed: the model
-acceleration is used instead and the reason is reported in the diagnostics and logged.
+acceleration is used instead and the reason is reported in the diagnostics and logged. A tick whose
+state estimate does not come within ``state_wait_s`` (a stalled estimator) runs on the last estimate
+with zero desired acceleration (``state_missing``), so the legs keep stepping.
 
 Until armed (parameter ``armed``, service `/locomotion/arm`, std_srvs/SetBool) it holds the
 joints at the stand pose; the launcher arms it once the graph passes its health check.
@@ -71,16 +73,21 @@ class LegControllerNode(Node):
         # in realtime (the motors must get a command every tick), long in lockstep (determinism).
         lockstep = self.declare_parameter("mode", "realtime").value == "lockstep"
         self.action_wait_s = float(self.declare_parameter("action_wait_s", 1.0 if lockstep else 0.1).value)
+        # ... and for the tick's state estimate: without one the legs keep stepping on the last estimate
+        # with zero desired acceleration; in lockstep this must come before the bridge gives up waiting
+        # for a command (lockstep_timeout_s, 1 s), else the motors would hold their last targets
+        self.state_wait_s = float(self.declare_parameter("state_wait_s", 0.4 if lockstep else 0.03).value)
         robot = load_robot_config()
         self.controller = LegController(self.cfg, robot)
         self.armed = bool(self.declare_parameter("armed", True).value)
         self.stand = hold_targets(load_joint_hold_config(), robot)
         self.wait_for_reference = bool(self.declare_parameter("wait_for_reference", True).value)
-        self.awaited = (["action"] if self.action_source == "topic" else []) + \
+        self.awaited = ["state"] + (["action"] if self.action_source == "topic" else []) + \
             (["reference"] if self.wait_for_reference else [])
-        self.gate = TickGate(["joints", "contacts", "state"] + self.awaited,
+        self.gate = TickGate(["joints", "contacts"] + self.awaited,
                              optional=[] if self.wait_for_reference else ["reference"])
-        self.core = TickGate(["joints", "contacts", "state"])
+        self.core = TickGate(["joints", "contacts"])
+        self.state_missing = 0
         self._pending_since: float | None = None
         self._last_warn = -1e9
         self.ticks = 0
@@ -97,8 +104,7 @@ class LegControllerNode(Node):
         self.create_service(SetBool, "/locomotion/arm", self.on_arm)
         if self.action_source == "topic":
             self.create_subscription(AccelStamped, "/locomotion/action", self._on("action"), QOS)
-        if self.awaited:
-            self.create_timer(0.01, self._on_wait_timer)
+        self.create_timer(0.01, self._on_wait_timer)
         privileged = " (PRIVILEGED ground truth: tests only)" if "ground_truth" in self.state_topic else ""
         self.get_logger().info(f"state from {self.state_topic}{privileged}, action from {self.action_source}, "
                                f"{self.cfg.stance.solver} stance forces")
@@ -140,27 +146,48 @@ class LegControllerNode(Node):
         self.core.take(t)
         self.gate.last_tick = t
         inputs = {n: self.gate.latest(n)[1] for n in self.core.required}
-        for name in ("reference", "action"):
+        for name in ("reference", "action", "state"):
             entry = self.gate.latest(name)
             fresh = entry is not None and (name == "reference" or abs(entry[0] - t) < 1e-4)
             inputs[name] = entry[1] if fresh else None
+        if inputs["state"] is None:
+            entry = self.gate.latest("state")
+            inputs["state"] = entry[1] if entry is not None else None
+            inputs["state_missing"] = True
         self.tick(t, inputs)
 
+    def _state_in(self, t: float) -> bool:
+        entry = self.gate.latest("state")
+        return entry is not None and abs(entry[0] - t) < 1e-4
+
     def _on_wait_timer(self) -> None:
-        if self._pending_since is not None and time.monotonic() - self._pending_since > self.action_wait_s:
+        if self._pending_since is None:
+            return
+        t = self.core.ready()
+        wait = self.action_wait_s if t is None or self._state_in(t) else min(self.state_wait_s, self.action_wait_s)
+        if time.monotonic() - self._pending_since > wait:
             self._try_tick(force=True)
+
+    def tick_standing(self, t: float) -> None:
+        """Joint hold at the stand pose for tick ``t``."""
+        h = self.stand
+        cmd = JointCommands(name=list(h.names), q=h.q.tolist(), dq=h.dq.tolist(), kp=h.kp.tolist(),
+                            kd=h.kd.tolist(), tau_ff=h.tau_ff.tolist())
+        cmd.header.stamp = stamp_of(t)
+        self.pub_cmd.publish(cmd)
 
     def tick(self, t: float, inputs: dict[str, Any]) -> None:
         if not self.armed:
-            h = self.stand
-            cmd = JointCommands(name=list(h.names), q=h.q.tolist(), dq=h.dq.tolist(), kp=h.kp.tolist(),
-                                kd=h.kd.tolist(), tau_ff=h.tau_ff.tolist())
-            cmd.header.stamp = stamp_of(t)
-            self.pub_cmd.publish(cmd)
+            self.tick_standing(t)
             return
         joints: JointState = inputs["joints"]
         contacts: FootContacts = inputs["contacts"]
+        if inputs["state"] is None:               # armed before any estimate: hold the stand pose
+            self.tick_standing(t)
+            return
         state = state_from_odom(inputs["state"])
+        stale = bool(inputs.get("state_missing"))
+        self.state_missing = self.state_missing + 1 if stale else 0
         ref = inputs.get("reference")
         vx, wz = (ref.twist.linear.x, ref.twist.angular.z) if ref is not None else self.default_ref.at(t)
         index = {name: i for i, name in enumerate(joints.name)}
@@ -168,13 +195,22 @@ class LegControllerNode(Node):
         q = np.asarray(joints.position)[order]
         dq = np.asarray(joints.velocity)[order]
         model = self.controller.model_action(state, vx, wz)
-        if self.action_source == "topic":
+        if stale:
+            action: Any = np.zeros(6)       # no estimate for this tick: keep stepping, no desired acceleration
+        elif self.action_source == "topic":
             msg = inputs.get("action")
-            action: Any = accel_to_array(msg.accel) if msg is not None else None
+            action = accel_to_array(msg.accel) if msg is not None else None
         else:
             action = model
         targets, diag = self.controller.step(t, state, q, dq, np.asarray(contacts.in_contact, bool), action, vx, wz)
         reason = diag["action_rejected"] or ("missing" if action is None else "")
+        if stale:
+            reason = "state_missing"
+            now = time.monotonic()
+            if self.state_missing == 1 or now - self._last_warn > 1.0:
+                self._last_warn = now
+                self.get_logger().warning(f"no state estimate for t={t:.2f} ({self.state_missing} ticks): "
+                                          "stepping on the last one with zero desired acceleration")
         if diag["action_used"] == "model" and self.action_source == "topic":
             self.fallbacks += 1
             now = time.monotonic()

@@ -40,7 +40,7 @@ from rtl_common.ros_convert import array_to_accel  # noqa: E402
 from rtl_interfaces.msg import CoordinatorStatus, NavStatus, TrackingError  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from rtl_locomotion.student.checkpoint import CheckpointError, load_checkpoint  # noqa: E402
-from rtl_locomotion.student.config import CONFIG, load_student_config  # noqa: E402
+from rtl_locomotion.student.config import config_path, load_student_config  # noqa: E402
 from rtl_locomotion.student.normalization import Normalization, waypoint_observation  # noqa: E402
 
 QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
@@ -53,15 +53,6 @@ def shipped_checkpoint() -> Path | None:
     except ImportError:
         return None
     return DEFAULT_CHECKPOINT if DEFAULT_CHECKPOINT.is_file() else None
-
-
-def config_path(value: str) -> Path:
-    """A student YAML path, or a profile name: '' / 'default' = student.yaml, NAME = student_NAME.yaml."""
-    if not value or value == "default":
-        return CONFIG
-    if value.endswith((".yaml", ".yml")) or "/" in value:
-        return Path(value)
-    return CONFIG.parent / f"student_{value}.yaml"
 
 
 class StudentNode(Node):

@@ -156,6 +156,9 @@ class SimBridgeNode(Node):
 
     def on_pause(self, req: SetBool.Request, res: SetBool.Response) -> SetBool.Response:
         resumed = self.paused and not req.data
+        if bool(req.data) != self.paused:
+            self.get_logger().warning(f"{'paused' if req.data else 'resumed'} at sim time {self.sim.time:.3f} s"
+                                      " (/sim/pause)")
         self.paused = bool(req.data)
         if resumed and self.lockstep:
             # Advance on a command that arrived while paused, else offer this tick's state again.

@@ -172,3 +172,12 @@ class StudentConfig:
 def load_student_config(path: str | Path = CONFIG, overrides: dict[str, Any] | None = None) -> StudentConfig:
     """Load and validate the student parameters (``overrides``: nested dict merged over the file)."""
     return load_yaml(StudentConfig, path, overrides)
+
+
+def config_path(value: str) -> Path:
+    """A student YAML path, or a profile name: '' / 'default' = student.yaml, NAME = student_NAME.yaml."""
+    if not value or value == "default":
+        return CONFIG
+    if value.endswith((".yaml", ".yml")) or "/" in value:
+        return Path(value)
+    return CONFIG.parent / f"student_{value}.yaml"

@@ -1,0 +1,119 @@
+"""Pre-flight: load every configuration a launch profile's nodes will load, before any node starts.
+
+Each node module we ship has a check here that reads the same parameters the node reads and loads
+the same YAML files through the same typed loaders, so an unknown key, a wrong type, an
+out-of-range value or an inconsistent teacher profile (``theta + chi*eta < 1``, ``tau >= tau_min``)
+stops ``rtl launch`` with one line naming the file, the key and the rule, and no process is started.
+Modules without a check (a user's own node) are started as they are.
+"""
+from __future__ import annotations
+
+from typing import Any, Callable
+
+import yaml
+
+from rtl_common.config import ConfigError
+
+
+def _mapping(params: dict[str, Any], key: str, node: str) -> dict[str, Any] | None:
+    text = params.get(key, "")
+    if isinstance(text, dict):
+        return text
+    if not text:
+        return None
+    try:
+        data = yaml.safe_load(str(text))
+    except yaml.YAMLError as err:
+        raise ConfigError(f"node '{node}' parameter '{key}'", "<value>",
+                          f"not YAML: {str(err).splitlines()[0]}") from None
+    if data is not None and not isinstance(data, dict):
+        raise ConfigError(f"node '{node}' parameter '{key}'", "<value>", "must be a YAML mapping")
+    return data
+
+
+def _bridge(p: dict[str, Any], node: str) -> None:
+    from rtl_sim_bridge.sim_config import load_sim_config
+    from rtl_sim_bridge.world import load_world_config
+
+    over = dict(_mapping(p, "overrides", node) or {})
+    over.update({k: p[k] for k in ("world", "mode", "seed") if p.get(k) not in (None, "", -1)})
+    cfg = load_sim_config(p.get("config") or None, over)
+    load_world_config(cfg.world)
+
+
+def _sensing(p: dict[str, Any], node: str) -> None:
+    from rtl_sensing.cloud import load_cloud_config
+    from rtl_sensing.estimator import load_estimator_config
+
+    load_estimator_config(p.get("estimator_config") or None)
+    load_cloud_config(p.get("cloud_config") or None)
+
+
+def _navigation(p: dict[str, Any], node: str) -> None:
+    from rtl_navigation.nav_config import load_navigation_config
+    from rtl_sim_bridge.world import load_world_config
+
+    load_navigation_config(p.get("config") or None)
+    load_world_config(p.get("world") or "wild")
+
+
+def _teacher(p: dict[str, Any], node: str) -> None:
+    from rtl_locomotion.teacher_model import load_teacher_config
+
+    load_teacher_config(p.get("config") or None, overrides=_mapping(p, "overrides", node))
+
+
+def _coordinator(p: dict[str, Any], node: str) -> None:
+    from rtl_locomotion.coordinator import load_coordinator_config
+    from rtl_locomotion.teacher_model import load_teacher_config
+
+    load_coordinator_config(p.get("config") or None)
+    load_teacher_config(p.get("teacher_config") or None)
+
+
+def _student(p: dict[str, Any], node: str) -> None:
+    from rtl_locomotion.student.config import config_path, load_student_config
+
+    load_student_config(config_path(str(p.get("config") or "")))
+
+
+def _leg_controller(p: dict[str, Any], node: str) -> None:
+    from rtl_locomotion.locomotion_config import load_locomotion_config
+
+    load_locomotion_config(p.get("config") or None)
+
+
+def _fault_relay(p: dict[str, Any], node: str) -> None:
+    from rtl_bringup.faults import fault_spec
+
+    fault_spec(_mapping(p, "fault", node), f"node '{node}' parameter 'fault'")
+
+
+CHECKS: dict[str, Callable[[dict[str, Any], str], None]] = {
+    "rtl_sim_bridge.bridge_node": _bridge,
+    "rtl_sensing.sensing_node": _sensing,
+    "rtl_navigation.navigation_node": _navigation,
+    "rtl_locomotion.teacher_node": _teacher,
+    "rtl_locomotion.coordinator_node": _coordinator,
+    "rtl_locomotion.student_node": _student,
+    "rtl_locomotion.leg_controller_node": _leg_controller,
+    "rtl_bringup.fault_relay_node": _fault_relay,
+}
+
+
+def check_profile(profile: Any) -> list[str]:
+    """Load every node's configuration (ConfigError on the first bad one); return the checked node names."""
+    checked = []
+    for spec in profile.nodes:
+        check = CHECKS.get(spec.module)
+        if check is None:
+            continue
+        try:
+            check(profile.node_params(spec), spec.name)
+        except ConfigError:
+            raise
+        except (ValueError, OSError) as err:      # a loader's own error that is not a ConfigError
+            raise ConfigError(f"node '{spec.name}'", spec.module, str(err).splitlines()[0] if str(err) else
+                              type(err).__name__) from None
+        checked.append(spec.name)
+    return checked

@@ -1,0 +1,120 @@
+"""Fault injection beyond the student (real launches, wild, lockstep): a stalled estimator, a dead
+camera, a paused clock, a killed recorder, an infeasible teacher, a push beyond the learning margin.
+
+Each case: no fall, the fault is named (by the coordinator where it sees it, else by the node that
+does), nothing is lost from the bags that stay up, and they read back completely.
+"""
+from __future__ import annotations
+
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+
+from fault_runs import (DURATION_S, FAULT_AT_S, add_relay, assert_common, base_profile, kill, launch, node,
+                        read_run, world_with_pushes)
+
+ERROR = "rtl_interfaces/msg/TrackingError"
+ODOM = "nav_msgs/msg/Odometry"
+CLOUD = "sensor_msgs/msg/PointCloud2"
+
+
+def test_estimator_stalls_for_half_a_second(tmp_path: Path) -> None:
+    prof = base_profile()
+    add_relay(prof, "sensing", [("/state/error", ERROR), ("/state/odom", ODOM)],
+              {"kind": "drop", "start_s": FAULT_AT_S, "duration_s": 0.5})
+    run = launch(tmp_path, prof)
+    assert run.rc == 0, run.tail()
+    rb = read_run(run.bag)
+    assert_common(run, rb, FAULT_AT_S, ("state_gap",), status_gap_s=0.5)
+    assert "no state estimate for t=" in run.out            # the leg controller stepped on without one
+
+
+def test_point_cloud_stops(tmp_path: Path) -> None:
+    prof = base_profile()
+    add_relay(prof, "sim_bridge", [("/camera/points", CLOUD)], {"kind": "drop", "start_s": FAULT_AT_S},
+              consumer="sensing")
+    run = launch(tmp_path, prof)
+    assert run.rc == 0, run.tail()
+    rb = read_run(run.bag)
+    assert_common(run, rb, FAULT_AT_S, ())
+    blind = [t for t, st, _ in rb.nav_status if st == "blind"]
+    assert blind and FAULT_AT_S + 1.0 <= blind[0] <= FAULT_AT_S + 1.3, rb.nav_status[-3:]
+
+
+def _pause_clock(wall_s: float):
+    def act(_pids: dict[str, int]) -> None:
+        import rclpy
+        from std_srvs.srv import SetBool
+
+        def worker() -> None:
+            ctx = rclpy.context.Context()
+            rclpy.init(context=ctx)
+            try:
+                nd = rclpy.create_node("fault_pause", context=ctx)
+                cli = nd.create_client(SetBool, "/sim/pause")
+                ex = rclpy.executors.SingleThreadedExecutor(context=ctx)
+                ex.add_node(nd)
+                assert cli.wait_for_service(timeout_sec=10.0)
+                for value in (True, False):
+                    fut = cli.call_async(SetBool.Request(data=value))
+                    ex.spin_until_future_complete(fut, timeout_sec=10.0)
+                    if value:
+                        time.sleep(wall_s)
+                nd.destroy_node()
+            finally:
+                rclpy.shutdown(context=ctx)
+        threading.Thread(target=worker, daemon=True).start()
+    return act
+
+
+def test_clock_pauses(tmp_path: Path) -> None:
+    run = launch(tmp_path, base_profile(), act_at_s=FAULT_AT_S, act=_pause_clock(2.0))
+    assert run.rc == 0, run.tail()
+    assert "paused at sim time" in run.out and "resumed at sim time" in run.out, run.tail()
+    rb = read_run(run.bag)
+    assert_common(run, rb, run.acted_at, ())
+
+
+def test_recorder_killed(tmp_path: Path) -> None:
+    run = launch(tmp_path, base_profile(), act_at_s=FAULT_AT_S, act=kill("recorder"))
+    assert run.rc == 1, run.tail()                               # the run went on; the recording was cut
+    assert "recorder exited with code -9" in run.out and "the robot runs on" in run.out, run.tail()
+    assert f"ran {DURATION_S:g} s of sim time" in run.out, run.tail()
+    from rtl_bringup.bag import info
+
+    cut = info(run.bag)
+    assert cut["recovered"] and cut["message_count"] > 0
+    # the coordinator's own log is complete to the end: no fall, every tick, the bag up to the kill too
+    rb = read_run(run.coordinator_log)
+    assert len(rb.status_t) and rb.status_t[-1] >= rb.armed_at + DURATION_S - 0.5
+    assert np.all(np.diff(rb.status_t[rb.status_t >= rb.armed_at]) < 0.0201)
+    part = read_run(run.bag)
+    assert part.fall_time() is None and part.clock[-1] >= run.acted_at - 0.5
+    assert np.all(np.diff(part.clock) < 0.0201)
+
+
+def test_teacher_lmi_infeasible(tmp_path: Path) -> None:
+    prof = base_profile()
+    node(prof, "teacher")["params"] = {"overrides": "{patch: {alpha: 0.05}}"}   # alpha < (1 + 1/gamma) kappa
+    run = launch(tmp_path, prof)
+    assert run.rc == 0, run.tail()
+    assert "no default gain" in run.out, run.tail()
+    rb = read_run(run.bag)
+    assert_common(run, rb, 0.0, ("teacher_window", "trigger"))
+    windows = [c for r, c in zip(rb.reasons, rb.certified) if r == "teacher_window"]
+    assert windows and not any(windows)                          # every teacher tick flagged uncertified
+    assert set(rb.teacher_levels) == {"standstill"}, set(rb.teacher_levels)
+
+
+def test_push_beyond_the_learning_margin(tmp_path: Path) -> None:
+    prof = base_profile()
+    prof["world"] = world_with_pushes(tmp_path, [{"time_s": FAULT_AT_S, "force_n": [80.0, 0.0, 0.0],
+                                                  "duration_s": 0.1}])
+    run = launch(tmp_path, prof)
+    assert run.rc == 0, run.tail()
+    rb = read_run(run.bag)
+    assert_common(run, rb, FAULT_AT_S, ("trigger",))
+    after = (rb.status_t >= FAULT_AT_S) & (rb.status_t < FAULT_AT_S + 1.0)
+    assert np.max(np.abs(np.array([e[4] for e in rb.errors])[after])) > 0.28     # it left L
