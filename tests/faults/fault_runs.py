@@ -90,6 +90,13 @@ class Run:
     coordinator_log: Path | None
     pids: dict[str, int] = field(default_factory=dict)
     acted_at: float | None = None          # sim s at which the test's action ran
+    duration_s: float = DURATION_S         # sim s after arming the profile asked for
+
+    @property
+    def armed_at(self) -> float:
+        """Sim s at which the launcher armed the leg controller (inf if it did not)."""
+        m = re.search(r"\[launch\] armed at sim time ([0-9.]+) s", self.out)
+        return float(m.group(1)) if m else float("inf")
 
     def tail(self) -> str:
         return self.out[-4000:]
@@ -143,7 +150,7 @@ def launch(tmp: Path, prof: dict[str, Any], act_at_s: float | None = None,
     dirs = sorted(p for p in runs.iterdir() if p.is_dir()) if runs.is_dir() else []
     bag = next((p for p in dirs if not p.name.endswith(("-coordinator", "-student"))), None)
     own = next((p for p in dirs if p.name.endswith("-coordinator")), None)
-    return Run(rc, "".join(lines), bag, own, pids, state["acted_at"])
+    return Run(rc, "".join(lines), bag, own, pids, state["acted_at"], float(prof["duration_s"]))
 
 
 def kill(name: str, sig: int = signal.SIGKILL) -> Callable[[dict[str, int]], None]:
@@ -242,7 +249,8 @@ def assert_common(run: Run, rb: Readback, t_fault: float, want_reasons: tuple[st
     """Every case: ran to the end, no fall, the fault named by the coordinator (``want_reasons``; empty:
     named elsewhere), the bag complete (``status_gap_s``: decisions the fault itself prevented)."""
     assert rb.fall_time() is None, f"fell at {rb.fall_time()} s\n{run.tail()}"
-    assert rb.clock.size and rb.clock[-1] >= rb.armed_at + DURATION_S - 0.5, (rb.clock[-1:], run.tail())
+    assert rb.clock.size and rb.clock[-1] >= t_fault + 2.0, (rb.clock[-1:], run.tail())
+    assert f"ran {run.duration_s:g} s of sim time: stopping" in run.out, run.tail()
     after = rb.reasons_after(t_fault)
     named = [r for r in after if any(w in r for w in want_reasons)]
     assert named or not want_reasons, f"no tick after {t_fault} s names {want_reasons}: {sorted(set(after))}"
