@@ -275,6 +275,7 @@ def summary(rb: Readback, t_fault: float) -> str:
     after = rb.status_t >= t_fault - 1e-9
     teacher = np.isclose(rb.applied, rb.teacher, atol=1e-9).all(axis=1) & after
     first = rb.status_t[teacher][0] - t_fault if teacher.any() else float("nan")
-    return (f"[fault case] min height {rb.height[armed].min():.3f} m, max tilt "
+    case = os.environ.get("PYTEST_CURRENT_TEST", "").split("::")[-1].split(" ")[0]
+    return (f"[fault case {case}] min height {rb.height[armed].min():.3f} m, max tilt "
             f"{np.abs(rb.rpy[armed][:, :2]).max():.3f} rad, teacher on {teacher.sum()}/{after.sum()} ticks after "
             f"the fault, first {first * 1e3:.0f} ms after it, {sum(rb.counts.values())} messages in the bag")

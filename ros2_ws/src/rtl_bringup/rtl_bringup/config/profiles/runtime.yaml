@@ -43,6 +43,7 @@ nodes:                 # started in this order, stopped in reverse
     takes: [log_dir, mode]   # its own arbitration log: <output_dir>/<stamp>-coordinator/; lockstep: wait for the student
   - name: student
     module: rtl_locomotion.student_node
+    required: false        # if it dies the robot walks on: the coordinator applies the teacher's action
     params:
       learn: true          # runtime learning: transitions from /locomotion/status, a background learner
       config: runtime      # config/student_runtime.yaml
