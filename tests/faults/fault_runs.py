@@ -193,6 +193,11 @@ class Readback:
         plain = [r for r, a in zip(self.reasons, after) if a and r in ("student", "nominal")]
         return not plain and bool(np.allclose(self.applied[after], self.teacher[after], atol=1e-9))
 
+    def teacher_ticks_between(self, t0: float, t1: float) -> int:
+        """Ticks in [t0, t1) whose applied action is the teacher's."""
+        inside = (self.status_t >= t0 - 1e-9) & (self.status_t < t1 - 1e-9)
+        return int(np.sum(np.isclose(self.applied[inside], self.teacher[inside], atol=1e-9).all(axis=1)))
+
     def reasons_after(self, t0: float) -> list[str]:
         return [r for t, r in zip(self.status_t, self.reasons) if t >= t0 - 1e-9]
 

@@ -118,6 +118,8 @@ def test_push_beyond_the_learning_margin(tmp_path: Path) -> None:
     run = launch(tmp_path, prof)
     assert run.rc == 0, run.tail()
     rb = read_run(run.bag)
-    assert_common(run, rb, FAULT_AT_S, ("trigger",))
+    # the push takes e out of L: a trigger, or (if a window was already open) the window goes on
+    assert_common(run, rb, FAULT_AT_S, ("trigger", "teacher_window", "repatch"))
     after = (rb.status_t >= FAULT_AT_S) & (rb.status_t < FAULT_AT_S + 1.0)
-    assert np.max(np.abs(np.array([e[4] for e in rb.errors])[after])) > 0.28     # it left L
+    assert np.max(np.abs(rb.errors[after][:, 4])) > 0.28                         # it left L
+    assert rb.teacher_ticks_between(FAULT_AT_S, FAULT_AT_S + 0.5) >= 10                # the teacher brought it back

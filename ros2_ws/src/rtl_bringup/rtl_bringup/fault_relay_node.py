@@ -26,14 +26,13 @@ confine()
 
 import yaml  # noqa: E402
 from rclpy.node import Node  # noqa: E402
-from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 
 from rtl_bringup.faults import PAYLOAD_KINDS, FaultSchedule, fault_spec  # noqa: E402
 from rtl_common.config import ConfigError  # noqa: E402
-from rtl_common.ros import run_node  # noqa: E402
+from rtl_common.ros import graph_qos, run_node  # noqa: E402
 from rtl_common.ros_convert import accel_to_array, array_to_accel, seconds_of  # noqa: E402
 
-QOS = QoSProfile(depth=20, reliability=ReliabilityPolicy.RELIABLE)
+QOS = graph_qos()
 ACCEL = "geometry_msgs/msg/AccelStamped"
 
 

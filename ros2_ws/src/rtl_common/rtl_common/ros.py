@@ -58,3 +58,18 @@ def _executor() -> Any:
     from rclpy.executors import SingleThreadedExecutor
 
     return SingleThreadedExecutor()
+
+
+GRAPH_QOS_DEPTH = 100   # messages a reliable writer keeps for a slow reader: 2 s at 50 Hz
+
+
+def graph_qos() -> "object":
+    """The QoS of the graph's topics: reliable, keep last ``GRAPH_QOS_DEPTH``.
+
+    The depth matters on the writer's side: a reliable writer overwrites samples that a reader has
+    not acknowledged once its history is full, and the reader never gets them. With depth 10 a
+    recorder that stalled for 0.2 s of wall time on a loaded machine (lockstep runs as fast as the
+    graph) lost a /clock message; 100 rides out a 2 s stall at 50 Hz."""
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+    return QoSProfile(depth=GRAPH_QOS_DEPTH, reliability=ReliabilityPolicy.RELIABLE)

@@ -26,10 +26,9 @@ confine()
 import numpy as np  # noqa: E402
 from geometry_msgs.msg import AccelStamped  # noqa: E402
 from rclpy.node import Node  # noqa: E402
-from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 
 from rtl_common.config import ConfigError  # noqa: E402
-from rtl_common.ros import run_node  # noqa: E402
+from rtl_common.ros import graph_qos, run_node  # noqa: E402
 from rtl_common.ros_convert import accel_to_array, array_to_accel, seconds_of, stamp_of  # noqa: E402
 from rtl_common.sync import TickGate  # noqa: E402
 from rtl_interfaces.msg import CoordinatorStatus, TeacherPatch, TrackingError  # noqa: E402
@@ -37,10 +36,7 @@ from rtl_locomotion.coordinator import MODE_TEACHER, Coordinator, load_coordinat
 from rtl_locomotion.teacher_model import TeacherAction, load_teacher_config  # noqa: E402
 from rtl_locomotion.teacher_node import tick_of  # noqa: E402
 
-QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-# The decisions are data (the student learns from them, the recorder keeps them): a writer history
-# of 2 s at 50 Hz rides out a reader that stalls, where depth 10 would overwrite unacknowledged ticks.
-OUT_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+QOS = graph_qos()
 
 
 def teacher_action_of(msg: TeacherPatch, tick: int) -> TeacherAction:
@@ -67,8 +63,8 @@ class CoordinatorNode(Node):
         self._pending: tuple[float, float] | None = None  # (tick time, wall time it became ready)
         self._first_t: float | None = None  # the first tick this node decided on (sim s)
         self._last_mode = ""
-        self.pub_action = self.create_publisher(AccelStamped, "/locomotion/action", OUT_QOS)
-        self.pub_status = self.create_publisher(CoordinatorStatus, "/locomotion/status", OUT_QOS)
+        self.pub_action = self.create_publisher(AccelStamped, "/locomotion/action", QOS)
+        self.pub_status = self.create_publisher(CoordinatorStatus, "/locomotion/status", QOS)
         self.create_subscription(TrackingError, "/state/error", self._on("error"), QOS)
         self.create_subscription(TeacherPatch, "/locomotion/teacher/patch", self._on("teacher"), QOS)
         self.create_subscription(AccelStamped, "/locomotion/student/action", self._on("student"), QOS)

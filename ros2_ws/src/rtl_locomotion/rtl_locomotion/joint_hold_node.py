@@ -9,15 +9,14 @@ from rtl_common.dds import confine
 confine()
 
 from rclpy.node import Node  # noqa: E402
-from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
-from rtl_common.ros import run_node  # noqa: E402
+from rtl_common.ros import graph_qos, run_node  # noqa: E402
 from rtl_interfaces.msg import JointCommands  # noqa: E402
 from rtl_locomotion.joint_hold import hold_targets, load_joint_hold_config  # noqa: E402
 from rtl_sim_bridge.go2_model import load_robot_config  # noqa: E402
 
-QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+QOS = graph_qos()
 
 
 class JointHoldNode(Node):

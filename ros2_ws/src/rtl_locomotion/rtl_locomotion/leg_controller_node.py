@@ -31,12 +31,11 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue  # n
 from geometry_msgs.msg import AccelStamped, TwistStamped  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
 from rclpy.node import Node  # noqa: E402
-from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_srvs.srv import SetBool  # noqa: E402
 
 from rtl_common.config import ConfigError  # noqa: E402
-from rtl_common.ros import run_node  # noqa: E402
+from rtl_common.ros import graph_qos, run_node  # noqa: E402
 from rtl_common.ros_convert import accel_stamped, accel_to_array, odom_arrays, seconds_of, stamp_of  # noqa: E402
 from rtl_common.sync import TickGate  # noqa: E402
 from rtl_common.tracking import DefaultReference  # noqa: E402
@@ -47,7 +46,7 @@ from rtl_locomotion.locomotion_config import load_locomotion_config  # noqa: E40
 from rtl_locomotion.state import RobotState, quat_to_rpy  # noqa: E402
 from rtl_sim_bridge.go2_model import JOINT_NAMES, load_robot_config  # noqa: E402
 
-QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+QOS = graph_qos()
 
 
 def state_from_odom(msg: Odometry) -> RobotState:

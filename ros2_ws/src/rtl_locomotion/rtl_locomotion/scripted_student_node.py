@@ -10,15 +10,14 @@ confine()
 
 from geometry_msgs.msg import AccelStamped  # noqa: E402
 from rclpy.node import Node  # noqa: E402
-from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 
 from rtl_common.config import ConfigError  # noqa: E402
-from rtl_common.ros import run_node  # noqa: E402
+from rtl_common.ros import graph_qos, run_node  # noqa: E402
 from rtl_common.ros_convert import array_to_accel, seconds_of  # noqa: E402
 from rtl_interfaces.msg import TrackingError  # noqa: E402
 from rtl_locomotion.scripted_student import KINDS, ScriptedStudent  # noqa: E402
 
-QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+QOS = graph_qos()
 
 
 class ScriptedStudentNode(Node):

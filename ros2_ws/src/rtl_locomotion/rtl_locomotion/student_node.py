@@ -32,10 +32,9 @@ import numpy as np  # noqa: E402
 from geometry_msgs.msg import AccelStamped  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
 from rclpy.node import Node  # noqa: E402
-from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 
 from rtl_common.config import ConfigError  # noqa: E402
-from rtl_common.ros import run_node  # noqa: E402
+from rtl_common.ros import graph_qos, run_node  # noqa: E402
 from rtl_common.ros_convert import array_to_accel  # noqa: E402
 from rtl_interfaces.msg import CoordinatorStatus, NavStatus, TrackingError  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
@@ -43,7 +42,7 @@ from rtl_locomotion.student.checkpoint import CheckpointError, load_checkpoint  
 from rtl_locomotion.student.config import config_path, load_student_config  # noqa: E402
 from rtl_locomotion.student.normalization import Normalization, waypoint_observation  # noqa: E402
 
-QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+QOS = graph_qos()
 
 
 def shipped_checkpoint() -> Path | None:

@@ -22,13 +22,12 @@ import numpy as np  # noqa: E402
 from geometry_msgs.msg import PoseStamped, TwistStamped  # noqa: E402
 from nav_msgs.msg import OccupancyGrid, Odometry, Path  # noqa: E402
 from rclpy.node import Node  # noqa: E402
-from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import PointCloud2  # noqa: E402
 
 from rtl_common.config import ConfigError  # noqa: E402
 from rtl_common.geometry import quat_to_rpy  # noqa: E402
-from rtl_common.ros import run_node  # noqa: E402
+from rtl_common.ros import graph_qos, run_node  # noqa: E402
 from rtl_common.ros_convert import cloud_to_points, odom_arrays, seconds_of, stamp_of  # noqa: E402
 from rtl_interfaces.msg import NavStatus  # noqa: E402
 from rtl_navigation.bev_map import OccupancyGridData  # noqa: E402
@@ -36,7 +35,7 @@ from rtl_navigation.nav_config import load_navigation_config  # noqa: E402
 from rtl_navigation.navigator import Navigator  # noqa: E402
 from rtl_sim_bridge.world import load_world_config  # noqa: E402
 
-QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+QOS = graph_qos()
 
 
 def grid_msg(grid: OccupancyGridData, t: float) -> OccupancyGrid:

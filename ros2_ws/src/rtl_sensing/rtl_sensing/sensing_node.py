@@ -24,11 +24,10 @@ import numpy as np  # noqa: E402
 from geometry_msgs.msg import TwistStamped  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
 from rclpy.node import Node  # noqa: E402
-from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from sensor_msgs.msg import Imu, JointState, PointCloud2  # noqa: E402
 
 from rtl_common.config import ConfigError  # noqa: E402
-from rtl_common.ros import run_node  # noqa: E402
+from rtl_common.ros import graph_qos, run_node  # noqa: E402
 from rtl_common.ros_convert import cloud_to_points, odometry, points_to_cloud, seconds_of, stamp_of  # noqa: E402
 from rtl_common.sync import TickGate  # noqa: E402
 from rtl_common.tracking import DefaultReference  # noqa: E402
@@ -37,7 +36,7 @@ from rtl_sensing.cloud import CloudProcessor, load_cloud_config  # noqa: E402
 from rtl_sensing.estimator import StateEstimator, load_estimator_config  # noqa: E402
 from rtl_sim_bridge.go2_model import JOINT_NAMES  # noqa: E402
 
-QOS = QoSProfile(depth=20, reliability=ReliabilityPolicy.RELIABLE)
+QOS = graph_qos()
 
 
 class SensingNode(Node):

@@ -28,13 +28,12 @@ from builtin_interfaces.msg import Time  # noqa: E402
 from geometry_msgs.msg import TransformStamped  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
 from rclpy.node import Node  # noqa: E402
-from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import Imu, JointState, PointCloud2, PointField  # noqa: E402
 from std_srvs.srv import SetBool  # noqa: E402
 
 from rtl_common.config import ConfigError  # noqa: E402
-from rtl_common.ros import run_node  # noqa: E402
+from rtl_common.ros import graph_qos, run_node  # noqa: E402
 from rtl_common.ros_convert import odometry, seconds_of, stamp_of  # noqa: E402
 from rtl_interfaces.msg import FootContacts, JointCommands, SimStatus  # noqa: E402
 from rtl_interfaces.srv import ResetSim, StepSim  # noqa: E402
@@ -42,7 +41,7 @@ from rtl_sim_bridge.go2_model import JOINT_NAMES, LEG_NAMES  # noqa: E402
 from rtl_sim_bridge.sim_config import load_sim_config  # noqa: E402
 from rtl_sim_bridge.simulator import Simulator  # noqa: E402
 
-SENSOR_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+SENSOR_QOS = graph_qos()
 POINT_FIELDS = [PointField(name=n, offset=4 * i, datatype=PointField.FLOAT32, count=1)
                 for i, n in enumerate("xyz")]
 
