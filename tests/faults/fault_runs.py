@@ -264,11 +264,12 @@ def assert_common(run: Run, rb: Readback, t_fault: float, want_reasons: tuple[st
     # the bag: no gap in /clock (lockstep: one stamp per 20 ms tick), one status per tick once armed
     gaps = np.diff(rb.clock)
     assert np.all(gaps > 0) and gaps.max() < 0.0201, f"/clock gaps up to {gaps.max():.3f} s"
-    armed = rb.status_t[rb.status_t >= rb.armed_at]
+    armed = rb.status_t[rb.status_t >= run.armed_at]          # from the launcher's arming on
+    assert len(armed) > 100, (run.armed_at, run.tail())
     gap = float(np.diff(armed).max())
     if gap >= 0.0201 + status_gap_s and run.coordinator_log is not None:
         own = read_run(run.coordinator_log).status_t
-        own_gap = float(np.diff(own[own >= rb.armed_at]).max())
+        own_gap = float(np.diff(own[own >= run.armed_at]).max())
         raise AssertionError(f"status gaps up to {gap:.3f} s in the bag, {own_gap:.3f} s in the coordinator's log")
     assert gap < 0.0201 + status_gap_s + 1e-9, f"status gaps up to {gap:.3f} s"
     print(summary(rb, t_fault))

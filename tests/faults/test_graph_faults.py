@@ -42,8 +42,11 @@ def test_point_cloud_stops(tmp_path: Path) -> None:
     assert run.rc == 0, run.tail()
     rb = read_run(run.bag)
     assert_common(run, rb, FAULT_AT_S, ())
+    # the last cloud is the one of 6.4 s (10 Hz); blind once it is older than blind_after_s (1 s), at
+    # the next re-plan (5 Hz)
+    last_cloud = FAULT_AT_S - 0.1
     blind = [t for t, st, _ in rb.nav_status if st == "blind"]
-    assert blind and FAULT_AT_S + 1.0 <= blind[0] <= FAULT_AT_S + 1.3, rb.nav_status[-3:]
+    assert blind and last_cloud + 1.0 < blind[0] <= last_cloud + 1.0 + 0.2 + 0.02, rb.nav_status[-3:]
 
 
 def _pause_clock(wall_s: float):

@@ -6,6 +6,9 @@ from typing import Any, Callable, Sequence
 from rtl_common.dds import confine
 
 
+SIGNAL_POLL_S = 0.25   # wall s: the longest an idle node takes to notice SIGTERM
+
+
 def run_node(make_node: Callable[[], Any], args: Sequence[str] | None = None) -> int:
     """Confine DDS, init rclpy, spin the node from ``make_node`` until shutdown; return exit code.
 
@@ -25,7 +28,10 @@ def run_node(make_node: Callable[[], Any], args: Sequence[str] | None = None) ->
         node = make_node()
         executor = _executor()
         executor.add_node(node)
-        executor.spin()
+        # spin_once with a timeout, not spin(): a Python signal handler only runs between bytecodes, so an
+        # idle node blocked in spin() never saw SIGTERM (measured: alive an hour after `timeout` sent it)
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=SIGNAL_POLL_S)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except Exception:  # noqa: BLE001
