@@ -116,7 +116,9 @@ def test_teacher_lmi_infeasible(tmp_path: Path) -> None:
 
 def test_push_beyond_the_learning_margin(tmp_path: Path) -> None:
     prof = base_profile()
-    prof["world"] = world_with_pushes(tmp_path, [{"time_s": FAULT_AT_S, "force_n": [80.0, 0.0, 0.0],
+    # 15 N s forward on the 15 kg robot: about +1 m/s, so e_vx leaves L (|e_vx| <= 0.28) from anywhere in it
+    # (80 N for 0.1 s, +0.36 m/s, stayed inside L in one run that started at e_vx = -0.15)
+    prof["world"] = world_with_pushes(tmp_path, [{"time_s": FAULT_AT_S, "force_n": [150.0, 0.0, 0.0],
                                                   "duration_s": 0.1}])
     run = launch(tmp_path, prof)
     assert run.rc == 0, run.tail()
