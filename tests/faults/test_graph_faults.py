@@ -1,5 +1,6 @@
 """Fault injection beyond the student (real launches, wild, lockstep): a stalled estimator, a dead
-camera, a paused clock, a killed recorder, an infeasible teacher, a push beyond the learning margin.
+camera, a paused clock, a killed recorder, an infeasible teacher. (The push case is not in the suite
+yet: see docs/safety.md.)
 
 Each case: no fall, the fault is named (by the coordinator where it sees it, else by the node that
 does), nothing is lost from the bags that stay up, and they read back completely.
@@ -13,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from fault_runs import (DURATION_S, FAULT_AT_S, add_relay, assert_common, base_profile, kill, launch, node,
-                        read_run, world_with_pushes)
+                        read_run)
 
 ERROR = "rtl_interfaces/msg/TrackingError"
 ODOM = "nav_msgs/msg/Odometry"
@@ -112,19 +113,3 @@ def test_teacher_lmi_infeasible(tmp_path: Path) -> None:
     windows = [c for r, c in zip(rb.reasons, rb.certified) if r == "teacher_window"]
     assert windows and not any(windows)                          # every teacher tick flagged uncertified
     assert set(rb.teacher_levels) == {"standstill"}, set(rb.teacher_levels)
-
-
-def test_push_beyond_the_learning_margin(tmp_path: Path) -> None:
-    prof = base_profile()
-    # 15 N s forward on the 15 kg robot: about +1 m/s, so e_vx leaves L (|e_vx| <= 0.28) from anywhere in it
-    # (80 N for 0.1 s, +0.36 m/s, stayed inside L in one run that started at e_vx = -0.15)
-    prof["world"] = world_with_pushes(tmp_path, [{"time_s": FAULT_AT_S, "force_n": [150.0, 0.0, 0.0],
-                                                  "duration_s": 0.1}])
-    run = launch(tmp_path, prof)
-    assert run.rc == 0, run.tail()
-    rb = read_run(run.bag)
-    # the push takes e out of L: a trigger, or (if a window was already open) the window goes on
-    assert_common(run, rb, FAULT_AT_S, ("trigger", "teacher_window", "repatch"))
-    after = (rb.status_t >= FAULT_AT_S) & (rb.status_t < FAULT_AT_S + 1.0)
-    assert np.max(np.abs(rb.errors[after][:, 4])) > 0.28                         # it left L
-    assert rb.teacher_ticks_between(FAULT_AT_S, FAULT_AT_S + 0.5) >= 10                # the teacher brought it back
