@@ -191,7 +191,7 @@ def _fresh_student_ticks(status: list[dict], actions: list[dict]) -> set[int]:
     return fresh
 
 
-@pytest.mark.skipif(os.geteuid() != 0 or shutil.which("ip") is None, reason="network namespaces need root and iproute2")
+@pytest.mark.skipif(os.geteuid() != 0 or shutil.which("ip") is None, reason="needs root and iproute2 to create network namespaces (CI runs as root); without them the distributed-student check does not run")
 def test_student_on_another_host_survives_a_cut_link(tmp_path: Path) -> None:
     from rtl_common.dds import confined_env
     from rtl_common.processes import NodeProcess, stop_all

@@ -14,7 +14,6 @@ end). Decisions depend only on stamps and the message order, so a lockstep run i
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -58,7 +57,6 @@ class FaultSchedule:
         self.dropped = 0
         self.altered = 0
         self._in_window = 0
-        self.first_fault_stamp = math.nan
 
     def decide(self, stamp: float) -> str:
         """``pass``, ``drop`` or ``alter`` for the next message, stamped ``stamp`` (sim s)."""
@@ -67,8 +65,6 @@ class FaultSchedule:
         if not f.active(stamp):
             self.passed += 1
             return "pass"
-        if math.isnan(self.first_fault_stamp):
-            self.first_fault_stamp = stamp
         self._in_window += 1
         if f.kind == "drop" or (f.kind == "every_n" and (self._in_window - 1) % f.every_n):
             self.dropped += 1

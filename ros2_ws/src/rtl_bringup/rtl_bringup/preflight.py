@@ -111,7 +111,7 @@ def check_profile(profile: Any) -> list[str]:
         try:
             check(profile.node_params(spec), spec.name)
         except ConfigError:
-            raise
+            raise                                 # already one line naming the file, key and rule
         except (ValueError, OSError) as err:      # a loader's own error that is not a ConfigError
             raise ConfigError(f"node '{spec.name}'", spec.module, str(err).splitlines()[0] if str(err) else
                               type(err).__name__) from None
