@@ -160,6 +160,21 @@ def test_checkpoints_and_held_out_seeds() -> None:
         cfg.check_held_out()
 
 
+@pytest.mark.parametrize("pushes", [False, True])
+def test_the_push_schedule_reaches_every_methods_simulator(pushes: bool) -> None:
+    """Off by default (the paper's experiments have no pushes); ``pushes: true`` gives the world's schedule."""
+    cfg = load_eval_config(overrides={"pushes": True} if pushes else None)
+    assert cfg.pushes is pushes
+    for name in ("rtl", "drl"):
+        loop = FastLoop(METHODS[name].loop_options(cfg, seed=0, navigation=False, max_time_s=1.0))
+        try:
+            scheduled = loop.sim.world.pushes[0]
+            assert loop.sim.cfg.pushes is pushes
+            assert bool(np.any(loop.sim._push_force(scheduled.time_s + 0.5 * scheduled.duration_s))) is pushes
+        finally:
+            loop.close()
+
+
 @pytest.mark.parametrize("args,message", [
     (["--methods", "rtl,nope"], "unknown method 'nope'"),
     (["--episodes", "0"], "--episodes must be >= 1"),
@@ -185,6 +200,7 @@ def test_tiny_end_to_end_run_writes_table_csv_and_plots(tmp_path: Path) -> None:
     assert "rtl eval" in run.stderr and "4/4" in run.stderr          # the progress bar reached every episode
     table = (out / "table1.md").read_text()
     assert "| phy-drl | ep1 |" in table and "| teacher-only | frozen |" in table
+    assert table.startswith("# Table I (wild, no pushes)")
     with open(out / "table1.csv", newline="") as fh:
         got = list(csv.DictReader(fh))
     assert [(g["Method"], g["Checkpoint"], g["Episodes"]) for g in got] == [("phy-drl", "ep1", "1"),

@@ -233,3 +233,21 @@ def test_stands_at_start_pose(name: str, seed: int) -> None:
     robot = {i for i in range(model.ngeom) if model.body_rootid[model.geom_bodyid[i]] == model.body("base").id}
     touching = {gid for c in data.contact[:data.ncon] for gid in (c.geom1, c.geom2)} & robot
     assert touching == feet  # on four feet, nothing else touches
+
+
+@pytest.mark.parametrize("pushes", [True, False])
+def test_push_schedule_moves_the_base_unless_switched_off(pushes: bool) -> None:
+    """A scheduled push (world YAML) moves the base sideways; the bridge's ``pushes: false`` removes it."""
+    from rtl_sim_bridge.sim_config import load_sim_config
+    from rtl_sim_bridge.simulator import Simulator
+
+    push = {"time_s": 0.1, "force_n": [0.0, 300.0, 0.0], "duration_s": 0.1}
+    world_cfg = w.load_world_config("flat", overrides={"pushes": [push]})
+    sim = Simulator(load_sim_config(overrides={"world": "flat", "camera_enabled": False, "pushes": pushes}),
+                    world_cfg=world_cfg)
+    sim.step(int(round(0.25 / sim.dt)))
+    vy = float(sim.ground_truth().lin_vel_world[1])
+    if pushes:
+        assert vy > 1.0, vy          # 30 N s on the 15 kg robot: about 2 m/s
+    else:
+        assert abs(vy) < 0.2, vy

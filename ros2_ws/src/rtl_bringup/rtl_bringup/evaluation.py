@@ -81,6 +81,7 @@ class EvalConfig:
     """``rtl eval`` defaults (``config/eval.yaml``)."""
 
     world: str = spec("wild", doc="world name or YAML path")
+    pushes: bool = spec(False, doc="apply the world's push schedule (the paper's experiments have none)")
     methods: list[str] = spec(default_factory=lambda: ["rtl", TEACHER_ONLY, "drl", "phy-drl", "clf-drl"],
                               doc="methods to run, in table order")
     episodes: int = spec(6, ge=1, le=1_000_000, doc="learning episodes per method")
@@ -221,7 +222,8 @@ class Method:
     def loop_options(self, cfg: EvalConfig, seed: int, **overrides: Any) -> LoopOptions:
         """The fast loop this method runs in (``overrides``: other :class:`LoopOptions` fields)."""
         opts: dict[str, Any] = {"world": cfg.world, "seed": seed, "max_time_s": cfg.max_time_s,
-                                "teacher": self.teacher, "teacher_profile": cfg.teacher_profile}
+                                "teacher": self.teacher, "teacher_profile": cfg.teacher_profile,
+                                "sim_overrides": {"pushes": cfg.pushes}}
         return LoopOptions(**{**opts, **overrides})
 
 
@@ -305,7 +307,7 @@ def run_method(method: str, cfg: EvalConfig) -> dict[str, Any]:
     ckpt.parent.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     common = {"max_time_s": cfg.max_time_s, "teacher": m.teacher, "teacher_profile": cfg.teacher_profile,
-              "progress": False, "seed": cfg.agent_seed, "prior_samples": 0}
+              "progress": False, "seed": cfg.agent_seed, "prior_samples": 0, "sim_overrides": {"pushes": cfg.pushes}}
 
     def after_learning_episode(log: EpisodeLog, res: EpisodeResult) -> None:
         _check_teacher_only(method, res)
@@ -631,7 +633,7 @@ def report(out: str | Path, progress: bool = True) -> list[Path]:
             if bad:
                 notes.append(f"WARNING: teacher-only was not teacher-only in {len(bad)} of {len(r.episodes)} "
                              "evaluation episodes (some ticks were not the teacher's)")
-    header = (f"# Table I ({cfg.world}): {cfg.episodes} learning episodes per method (seeds {cfg.learn_seed}.."
+    header = (f"# Table I ({cfg.world}, {'with' if cfg.pushes else 'no'} pushes): {cfg.episodes} learning episodes per method (seeds {cfg.learn_seed}.."
               f"{cfg.learn_seed + cfg.episodes - 1}), checkpoints after {cfg.checkpoint_points()} episodes, "
               f"evaluated frozen on held-out seeds {cfg.eval_seeds}; mean ± std over those seeds. Travel time, "
               "power and energy: over the successful episodes (k/n when not all).\n" + "".join(f"\n{n}\n" for n in notes))
@@ -749,6 +751,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--eval-seeds", default=None, help="comma-separated held-out world seeds")
     ap.add_argument("--max-time", type=float, default=None, help="episode limit, sim s")
     ap.add_argument("--jobs", type=int, default=None, help="methods in parallel processes")
+    ap.add_argument("--pushes", action=argparse.BooleanOptionalAction, default=None,
+                    help="apply the world's push schedule (default: eval.yaml's pushes, false as in the paper)")
     ap.add_argument("--out", default=None, help="output folder (default: results)")
     ap.add_argument("--report", action="store_true", help="only rebuild the table and plots from the logs in --out")
     a = ap.parse_args(argv)
@@ -778,7 +782,8 @@ def main(argv: list[str] | None = None) -> int:
             over["eval_seeds"] = _ints(a.eval_seeds)
     except ValueError:
         return fail(f"--eval-seeds must be comma-separated integers (got {a.eval_seeds!r})")
-    for key, value in (("episodes", a.episodes), ("max_time_s", a.max_time), ("jobs", a.jobs), ("out", a.out)):
+    for key, value in (("episodes", a.episodes), ("max_time_s", a.max_time), ("jobs", a.jobs), ("out", a.out),
+                       ("pushes", a.pushes)):
         if value is not None:
             over[key] = value
     try:
@@ -791,7 +796,8 @@ def main(argv: list[str] | None = None) -> int:
     if not cfg.start.is_file():
         return fail(f"no start checkpoint at {cfg.start}")
     print(f"rtl eval: {', '.join(cfg.methods)}; {cfg.episodes} learning episodes each, checkpoints after "
-          f"{cfg.checkpoint_points()}, evaluation seeds {cfg.eval_seeds}, {cfg.jobs} jobs -> {cfg.out}\n"
+          f"{cfg.checkpoint_points()}, evaluation seeds {cfg.eval_seeds}, pushes {'on' if cfg.pushes else 'off'}, "
+          f"{cfg.jobs} jobs -> {cfg.out}\n"
           + "".join(f"  {m}: {METHODS[m].summary}\n" for m in cfg.methods), file=sys.stderr, end="")
     return run(cfg)
 

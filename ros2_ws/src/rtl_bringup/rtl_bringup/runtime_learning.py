@@ -220,14 +220,15 @@ def train(world: str, episodes: int, out: str | Path | None, start_from: str | P
           progress: bool = True, log_path: str | Path | None = None, teacher: bool = True,
           hooks: StudentHooks | None = None, episode_seeds: Sequence[int] | None = None,
           on_episode: Callable[[EpisodeLog, EpisodeResult], None] | None = None,
-          keep_records: bool = False) -> list[EpisodeLog]:
+          keep_records: bool = False, sim_overrides: dict | None = None) -> list[EpisodeLog]:
     """Train (or, with ``learn=False``, evaluate) the student for ``episodes`` episodes; see the module doc.
 
     With ``log_path`` each episode's line (JSON) is appended there as soon as the episode ends. ``teacher``
     False runs the student alone (no teacher, no coordinator); ``hooks`` change the student
     (:class:`StudentHooks`); episode ``i`` runs on world seed ``episode_seeds[i]`` (default ``seed + i``);
     ``on_episode(log, result)`` follows every episode, after its checkpoint is written (``keep_records``
-    keeps the per-tick records in the result)."""
+    keeps the per-tick records in the result); ``sim_overrides`` change the simulator's config (e.g.
+    ``{"pushes": False}``)."""
     seeds = [seed + ep for ep in range(episodes)] if episode_seeds is None else [int(s) for s in episode_seeds]
     if len(seeds) != episodes:
         raise ValueError(f"episode_seeds has {len(seeds)} seeds for {episodes} episodes")
@@ -241,7 +242,7 @@ def train(world: str, episodes: int, out: str | Path | None, start_from: str | P
         _say(progress, f"physics prior: actor fitted to the model acceleration on {prior_samples} errors, MSE {mse:.2e}")
     nav = (world != "flat") if navigation is None else navigation
     loop = FastLoop(LoopOptions(world=world, seed=seeds[0], navigation=nav, max_time_s=max_time_s,
-                                teacher=teacher, teacher_profile=teacher_profile), student)
+                                teacher=teacher, teacher_profile=teacher_profile, sim_overrides=sim_overrides), student)
     logs: list[EpisodeLog] = []
     falls = 0
     bar = _bar(episodes, progress)

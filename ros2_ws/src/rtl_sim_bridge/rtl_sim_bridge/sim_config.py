@@ -52,6 +52,7 @@ class SimConfig:
     motor: MotorConfig = field(default_factory=MotorConfig)
     camera: DepthCameraConfig = field(default_factory=DepthCameraConfig)
     camera_enabled: bool = spec(True)
+    pushes: bool = spec(True, doc="apply the world's push schedule (false: none, as in the paper's experiments)")
 
 
 def load_sim_config(path: str | Path | None = None, overrides: dict | None = None) -> SimConfig:

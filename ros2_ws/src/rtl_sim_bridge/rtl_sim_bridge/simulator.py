@@ -163,6 +163,9 @@ class Simulator:
             self._imu_n += 1
 
     def _push_force(self, t: float) -> np.ndarray:
+        """The world's scheduled push on the base at sim time ``t`` (world, N); zero with ``pushes: false``."""
+        if not self.cfg.pushes:
+            return np.zeros(3)
         for push in self.world.pushes:
             if push.time_s <= t < push.time_s + push.duration_s:
                 return np.asarray(push.force_n, dtype=float)

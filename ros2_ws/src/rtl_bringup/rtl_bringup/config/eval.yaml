@@ -1,6 +1,7 @@
 # `rtl eval` (issue 8): Table I, Fig. 4 and Fig. 5 against the baselines. Schema and bounds of every
 # key: rtl_bringup/evaluation.py (EvalConfig). Command-line flags override these values.
 world: wild                 # world name or YAML path; learning and evaluation run on it
+pushes: false               # the world's push schedule (the paper's experiments have none; --pushes turns it on)
 methods: [rtl, teacher-only, drl, phy-drl, clf-drl]   # the order of the table and the plots
 episodes: 6                 # learning episodes per method (the small default: ~30 min on 2 cores, docs/results.md)
 full_episodes: 4500         # --full: the paper's budget

@@ -8,6 +8,7 @@ contact_force_threshold_n: 5.0   # foot counts as in contact above this normal f
 fall_height_m: 0.15         # base height above ground below this = fall, m
 fall_tilt_rad: 1.0          # |roll| or |pitch| above this = fall, rad
 camera_enabled: true
+pushes: true                # apply the world's push schedule (false: none, as in the paper's experiments)
 
 rates:                      # Hz; each must divide the 500 Hz physics rate into whole steps
   control_hz: 50.0          # control tick: /clock, lockstep period
