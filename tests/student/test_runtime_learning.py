@@ -61,5 +61,6 @@ def test_train_command_rejects_bad_input(tmp_path: Path, capsys) -> None:  # noq
     assert train_main(["--episodes", "0"]) == 2
     assert train_main(["--from", str(tmp_path / "missing.pt")]) == 2
     assert train_main(["--prior-weight", "-1"]) == 2
+    assert train_main(["--trust-region", "-0.1"]) == 2
     err = capsys.readouterr().err
-    assert "episodes" in err and "no checkpoint" in err
+    assert "episodes" in err and "no checkpoint" in err and "--trust-region must be >= 0" in err

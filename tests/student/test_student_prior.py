@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import torch
 
 from rtl_locomotion.locomotion_config import load_locomotion_config
 from rtl_locomotion.model_accel import model_accel
@@ -32,9 +33,9 @@ def test_prior_matrix_is_the_model_acceleration_in_unit_space():
         np.testing.assert_allclose(got, expected, atol=1e-5)        # clipping included (|e| up to 1.5 x scale)
 
 
-def _drift(prior_weight: float) -> float:
-    """Mean |u - u_prior| after actor updates on rewards that favour u = +1 everywhere."""
-    cfg = AgentConfig(**SMALL, prior_weight=prior_weight, seed=1)
+def _trained(prior_weight: float = 0.0, trust_region: float = 0.0) -> tuple[Agent, np.ndarray]:
+    """An agent after 300 actor updates on rewards that favour u = +1 everywhere, and the prior matrix."""
+    cfg = AgentConfig(**SMALL, prior_weight=prior_weight, trust_region=trust_region, seed=1)
     agent = Agent(cfg)
     m = prior_matrix(Normalization.from_config(load_student_config()))
     agent.set_prior(m)
@@ -45,7 +46,13 @@ def _drift(prior_weight: float) -> float:
         buf.add(o, u, float(u.sum()), rng.uniform(-1, 1, 12), True, 0)   # one-step task: r = sum(u)
     for _ in range(300):
         agent.update(buf.sample(cfg.batch_size, rng))
-    obs = rng.uniform(-1, 1, (256, 12)).astype(np.float32)
+    return agent, m
+
+
+def _drift(prior_weight: float) -> float:
+    """Mean |u - u_prior| after :func:`_trained`."""
+    agent, m = _trained(prior_weight)
+    obs = np.random.default_rng(5).uniform(-1, 1, (256, 12)).astype(np.float32)
     return float(np.mean(np.abs(agent.act(obs) - np.clip(obs @ m.T, -1, 1))))
 
 
@@ -53,6 +60,26 @@ def test_prior_weight_keeps_the_actor_near_the_physics_model():
     free, held = _drift(0.0), _drift(5.0)
     assert free > 0.3                       # plain DDPG goes where the critic points
     assert held < 0.5 * free, (free, held)  # the prior term holds it back
+
+
+def test_trust_region_bounds_every_action_however_the_critic_pulls():
+    """The same pull as above: the actor goes to the region's edge and no further, in every acting path."""
+    radius = 0.1
+    agent, m = _trained(trust_region=radius)
+    obs = np.random.default_rng(5).uniform(-1, 1, (256, 12)).astype(np.float32)
+    u_prior = np.clip(obs.astype(np.float64) @ m.T, -1, 1)
+    snap = agent.acting_policy(np.random.default_rng(1))
+    explored = np.array([snap.act(o, explore=True) for o in obs])
+    for u in (agent.act(obs), agent.act(obs, explore=True), snap.mean(obs), explored):
+        assert np.all(np.abs(u - u_prior) <= radius + 1e-5)
+    assert np.mean(agent.act(obs) - u_prior) > 0.8 * radius       # it did move, to the edge the critic points at
+    target = agent.actor_target(torch.from_numpy(obs)).detach().numpy()
+    assert np.all(np.abs(target - u_prior) <= radius + 1e-5)       # the critic's targets see the same bound
+
+
+def test_trust_region_or_prior_weight_needs_the_prior():
+    assert not Agent(AgentConfig(**SMALL)).needs_prior
+    assert Agent(AgentConfig(**SMALL, trust_region=0.1)).needs_prior and Agent(AgentConfig(**SMALL, prior_weight=1.0)).needs_prior
 
 
 def test_prior_weight_without_a_prior_is_an_error():

@@ -87,7 +87,7 @@ class LearningStudent:
         torch.set_num_threads(int(self.cfg.agent.torch_threads))
         self.norm = Normalization.from_config(self.cfg)
         self.agent = Agent(self.cfg.agent)
-        if self.cfg.agent.prior_weight > 0.0:
+        if self.agent.needs_prior:
             self.agent.set_prior(prior_matrix(self.norm))
         self.buffer = ReplayBuffer(self.cfg.buffer.capacity)
         self.learner = BackgroundLearner(self.agent, self.buffer, self.cfg.learner)
@@ -301,6 +301,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--teacher", default=None, help="teacher profile (default: the default profile)")
     ap.add_argument("--prior-weight", type=float, default=None,
                     help="agent.prior_weight (physics-prior term of the actor loss; default: the config's)")
+    ap.add_argument("--trust-region", type=float, default=None,
+                    help="agent.trust_region (unit actions within this of the physics prior; default: the config's)")
+    ap.add_argument("--pushes", action=argparse.BooleanOptionalAction, default=None,
+                    help="the world's push schedule (default: the bridge config's, on)")
     ap.add_argument("--eval", action="store_true", help="frozen, no exploration, no checkpoint (evaluation)")
     ap.add_argument("--log", default=None, help="the per-episode log (JSON lines), written as episodes end")
     a = ap.parse_args(argv)
@@ -314,12 +318,17 @@ def main(argv: list[str] | None = None) -> int:
     if a.log:
         Path(a.log).parent.mkdir(parents=True, exist_ok=True)
         Path(a.log).write_text("")
-    if a.prior_weight is not None and a.prior_weight < 0:
-        print("rtl train: --prior-weight must be >= 0", file=sys.stderr)
-        return 2
-    over = {"agent": {"prior_weight": a.prior_weight}} if a.prior_weight is not None else None
+    agent: dict[str, float] = {}
+    for flag, key, value in (("--prior-weight", "prior_weight", a.prior_weight),
+                             ("--trust-region", "trust_region", a.trust_region)):
+        if value is not None and value < 0:
+            print(f"rtl train: {flag} must be >= 0", file=sys.stderr)
+            return 2
+        if value is not None:
+            agent[key] = value
     logs = train(a.world, a.episodes, a.out, a.start_from, a.seed, a.prior_samples, a.max_time, learn=not a.eval,
-                 teacher_profile=a.teacher, student_overrides=over, log_path=a.log)
+                 teacher_profile=a.teacher, student_overrides={"agent": agent} if agent else None, log_path=a.log,
+                 sim_overrides=None if a.pushes is None else {"pushes": a.pushes})
     for g in logs:
         print(g.json_line())
     falls = sum(int(g.result["fell"]) for g in logs)

@@ -72,7 +72,7 @@ class StudentNode(Node):
                 load_checkpoint(ckpt, agent, self.norm)
             except (CheckpointError, OSError) as err:
                 raise ConfigError(f"parameter 'checkpoint' ({ckpt})", "<file>", str(err)) from None
-        if self.cfg.agent.prior_weight > 0.0:
+        if agent.needs_prior:
             from rtl_locomotion.student.prior import prior_matrix
             agent.set_prior(prior_matrix(self.norm))
         from rtl_locomotion.student.learner import BackgroundLearner

@@ -45,15 +45,33 @@ def mlp(sizes: list[int], activation: str, final_init: float) -> nn.Sequential:
     return nn.Sequential(*layers)
 
 
+def trust_bounds(u_prior: np.ndarray | torch.Tensor, radius: float) -> tuple:
+    """``[clip(u_prior - r, -1, 1), clip(u_prior + r, -1, 1)]``: the unit actions within ``r`` of the prior's."""
+    if isinstance(u_prior, torch.Tensor):
+        return (u_prior - radius).clamp(-1.0, 1.0), (u_prior + radius).clamp(-1.0, 1.0)
+    return np.clip(u_prior - radius, -1.0, 1.0), np.clip(u_prior + radius, -1.0, 1.0)
+
+
 class Actor(nn.Module):
-    """``o_n -> u = tanh(mlp(o_n))``."""
+    """``o_n -> u = tanh(mlp(o_n))``; with a trust region (:meth:`set_trust_region`) ``u`` is then clipped,
+    per component, to within ``radius`` of the physics prior's ``clip(M o_n, -1, 1)``."""
 
     def __init__(self, obs_dim: int, act_dim: int, hidden: list[int], activation: str, final_init: float) -> None:
         super().__init__()
         self.net = mlp([obs_dim, *hidden, act_dim], activation, final_init)
+        self.prior: torch.Tensor | None = None
+        self.radius = 0.0
+
+    def set_trust_region(self, prior: torch.Tensor | None, radius: float) -> None:
+        """Clip every output to within ``radius`` (unit actions) of ``clip(prior o_n, -1, 1)``; None: off."""
+        self.prior, self.radius = prior, float(radius)
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        return torch.tanh(self.net(obs))
+        u = torch.tanh(self.net(obs))
+        if self.prior is None:
+            return u
+        lo, hi = trust_bounds((obs @ self.prior.T).clamp(-1.0, 1.0), self.radius)
+        return torch.maximum(torch.minimum(u, hi), lo)
 
 
 class Critic(nn.Module):
@@ -88,6 +106,8 @@ class ActingPolicy:
         self._layers = [(np.ascontiguousarray(m.weight.detach().numpy().T, dtype=np.float32),
                          m.bias.detach().numpy().astype(np.float32)) for m in linears]
         self._act = _np_activation(activation)
+        self._prior = None if actor.prior is None else actor.prior.numpy().astype(np.float64)
+        self._radius = actor.radius
         self.obs_dim = self._layers[0][0].shape[0]
         self.act_dim = self._layers[-1][0].shape[1]
         self.exploration_std = float(exploration_std)
@@ -106,13 +126,20 @@ class ActingPolicy:
             if i < last:
                 h = self._act(h)
         u = np.tanh(h).astype(np.float64)
+        if self._prior is not None:
+            lo, hi = trust_bounds(np.clip(x.reshape(h.shape[0], -1).astype(np.float64) @ self._prior.T, -1.0, 1.0),
+                                  self._radius)
+            u = np.minimum(np.maximum(u, lo), hi)
         return u[0] if single else u
 
     def act(self, obs: np.ndarray, explore: bool = False) -> np.ndarray:
-        """Unit action; with ``explore``, plus N(0, std^2) noise, clipped to [-1, 1]."""
+        """Unit action; with ``explore``, plus N(0, std^2) noise, clipped to [-1, 1] (and to the trust region)."""
         u = self.mean(obs)
         if explore and self.exploration_std > 0.0:
             u = np.clip(u + self.rng.normal(0.0, self.exploration_std, size=u.shape), -1.0, 1.0)
+            if self._prior is not None:
+                x = np.asarray(obs, dtype=np.float32).astype(np.float64)
+                u = np.clip(u, *trust_bounds(np.clip(x @ self._prior.T, -1.0, 1.0), self._radius))
         return u
 
 
@@ -173,11 +200,20 @@ class Agent:
         self.prior: torch.Tensor | None = None   # (act, obs) map of the physics prior, see set_prior
 
     def set_prior(self, matrix: np.ndarray) -> None:
-        """The physics prior ``u_prior = clip(M o_n, -1, 1)`` (student/prior.py) for ``prior_weight``."""
+        """The physics prior ``u_prior = clip(M o_n, -1, 1)`` (student/prior.py) for ``prior_weight`` and
+        ``trust_region`` (which then applies to the actor, its target and every acting snapshot)."""
         m = np.asarray(matrix, dtype=np.float32)
         if m.shape != (self.act_dim, self.obs_dim):
             raise ValueError(f"prior matrix must be ({self.act_dim}, {self.obs_dim}), got {m.shape}")
         self.prior = torch.from_numpy(m.copy())
+        if self.cfg.trust_region > 0.0:
+            for actor in (self.actor, self.actor_target):
+                actor.set_trust_region(self.prior, self.cfg.trust_region)
+
+    @property
+    def needs_prior(self) -> bool:
+        """``prior_weight`` or ``trust_region`` is on: :meth:`set_prior` must be called before use."""
+        return self.cfg.prior_weight > 0.0 or self.cfg.trust_region > 0.0
 
     # ------------------------------------------------------------------ acting
     def act(self, obs: np.ndarray, explore: bool = False) -> np.ndarray:
@@ -189,6 +225,9 @@ class Agent:
             u = self.actor(torch.from_numpy(x.reshape(1, -1) if single else x)).numpy().astype(np.float64)
         if explore and self.cfg.exploration_std > 0.0:
             u = np.clip(u + self.rng.normal(0.0, self.cfg.exploration_std, size=u.shape), -1.0, 1.0)
+            if self.actor.prior is not None:
+                u_prior = np.clip(x.reshape(u.shape[0], -1).astype(np.float64) @ self.actor.prior.numpy().T, -1.0, 1.0)
+                u = np.clip(u, *trust_bounds(u_prior, self.actor.radius))
         return u[0] if single else u
 
     def acting_policy(self, rng: np.random.Generator | None = None) -> ActingPolicy:

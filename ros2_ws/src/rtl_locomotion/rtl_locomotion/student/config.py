@@ -122,6 +122,9 @@ class AgentConfig:
     prior_weight: float = spec(0.0, ge=0.0, le=1e6,
                                doc="actor loss = -Q / mean|Q| + prior_weight * mean (u - u_prior)^2 with "
                                    "u_prior the physics model's action (student/prior.py); 0: plain DDPG/TD3")
+    trust_region: float = spec(0.0, ge=0.0, le=2.0,
+                               doc="unit actions: the actor's output is clipped, per component, to within this "
+                                   "of the physics prior clip(M o_n, -1, 1) (0: off)")
     td3: TD3Config = field(default_factory=TD3Config)
     seed: int = spec(0, ge=0, le=2**31 - 1, doc="weights, exploration, target noise, sampling")
     torch_threads: int = spec(1, ge=0, le=64, doc="torch.set_num_threads (0: leave torch's default)")
