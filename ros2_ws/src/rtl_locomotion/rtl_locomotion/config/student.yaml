@@ -52,6 +52,7 @@ agent:
   grad_clip: 0.0
   actor_delay_updates: 0  # critic-only updates before the actor learns (student_runtime.yaml: 2000)
   prior_weight: 0.0       # physics-prior term of the actor loss (student/prior.py); 0: plain DDPG/TD3
+  trust_region: 0.0       # unit actions: clip each to within this of the physics prior's (student/prior.py); 0: off
   td3:
     target_noise: 0.2
     target_noise_clip: 0.5
