@@ -34,8 +34,16 @@ def test_student_node_acts_every_tick_and_keeps_the_robot_walking(tmp_path: Path
         p.listen("/locomotion/student/action", AccelStamped)
         p.listen("/state/error", TrackingError)
         pause = p.create_client(SetBool, "/sim/pause")
+
+        def listening(topic: str, node: str) -> bool:
+            return any(i.node_name == node for i in p.get_subscriptions_info_by_topic(topic))
+
+        # unpause only when the student hears the errors and the coordinator hears the student: a
+        # publisher being known is not enough (seen: the student's first action 0.6-2.0 s late)
         assert p.spin_until(lambda: pause.service_is_ready() and p.count_publishers("/locomotion/student/action") >= 1
-                            and p.count_publishers("/joint_commands") >= 1, 60.0, procs), "graph did not come up"
+                            and p.count_publishers("/joint_commands") >= 1 and listening("/state/error", "student")
+                            and listening("/locomotion/student/action", "coordinator"), 60.0, procs), \
+            "graph did not come up"
         pause.call_async(SetBool.Request(data=False))
         status = p.msgs["/locomotion/status"]
         assert p.spin_until(lambda: status and seconds_of(status[-1].header.stamp) >= 6.0, 120.0, procs)
@@ -44,9 +52,12 @@ def test_student_node_acts_every_tick_and_keeps_the_robot_walking(tmp_path: Path
         statuses = list(status)
     ticks = [t for t in errors if 0.5 <= t <= 6.0]
     assert len(ticks) > 250
-    # every error is answered, stamped with its tick; the probe itself may lose a sample on a loaded
-    # machine (seen once in CI), so the hard check is the coordinator's below: it never saw one missing
-    unseen = [t for t in ticks if t not in actions]
+    # every error is answered, stamped with its tick. The first ticks can still be lost while DDS
+    # finishes matching, and the probe may lose a sample on a loaded machine, so it counts from its first
+    # student action on, which must come within the first second; the hard check is the coordinator's
+    # below: from 1 s on it never found one missing, late, held or outside A.
+    assert actions and min(actions) <= 1.0, f"no student action at the probe by 1 s (first: {min(actions, default=None)})"
+    unseen = [t for t in ticks if t >= min(actions) and t not in actions]
     assert len(unseen) <= 2, f"{len(unseen)} ticks without a student action at the probe: {unseen[:10]}"
     a = np.array([actions[t] for t in ticks if t in actions])
     assert np.all(np.abs(a[:, :3]) <= 10.0) and np.all(np.abs(a[:, 3:]) <= 20.0)

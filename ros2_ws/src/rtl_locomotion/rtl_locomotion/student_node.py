@@ -12,7 +12,8 @@ else an untrained actor, which asks for ~0 acceleration), ``config`` (student YA
 ``save_to`` (checkpoint written atomically every ``save_every_s`` wall seconds and at shutdown while
 learning; default: none). A checkpoint whose normalisation differs from the configuration is refused
 (exit 2): a policy must run in the units it learned in. ``config`` may name a profile: ``runtime``
-is ``config/student_runtime.yaml`` (critic warm-up, small actor step: learning from the shipped prior).
+is ``config/student_runtime.yaml`` (critic warm-up, small actor step, actions within a trust region of the
+physics prior: learning from the shipped prior).
 
 Learning: the node ingests the coordinator's learning transitions `/locomotion/transitions`
 (rtl_interfaces/Transition ``(o, a, r, o', done, source)``: the applied action and who chose it, so the
