@@ -80,6 +80,12 @@ def test_trust_region_bounds_every_action_however_the_critic_pulls():
 def test_trust_region_or_prior_weight_needs_the_prior():
     assert not Agent(AgentConfig(**SMALL)).needs_prior
     assert Agent(AgentConfig(**SMALL, trust_region=0.1)).needs_prior and Agent(AgentConfig(**SMALL, prior_weight=1.0)).needs_prior
+    rng = np.random.default_rng(0)
+    buf = ReplayBuffer(100, 12, 6)
+    for _ in range(100):
+        buf.add(rng.uniform(-1, 1, 12), rng.uniform(-1, 1, 6), 0.0, rng.uniform(-1, 1, 12), False, 0)
+    with pytest.raises(RuntimeError, match="trust_region > 0 needs the physics prior"):
+        Agent(AgentConfig(**SMALL, trust_region=0.1)).update(buf.sample(64, rng))
 
 
 def test_prior_weight_without_a_prior_is_an_error():

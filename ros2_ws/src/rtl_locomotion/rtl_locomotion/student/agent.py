@@ -240,6 +240,9 @@ class Agent:
         """One gradient step. Returns ``critic_loss``, ``q_mean``, ``target_mean`` and, on steps where the
         actor learns (every step for DDPG, every ``policy_delay`` for TD3), ``actor_loss``."""
         cfg = self.cfg
+        if self.needs_prior and self.prior is None:
+            key = "prior_weight" if cfg.prior_weight > 0.0 else "trust_region"
+            raise RuntimeError(f"agent.{key} > 0 needs the physics prior: call Agent.set_prior")
         obs = torch.as_tensor(batch.obs, dtype=torch.float32)
         act = torch.as_tensor(batch.action, dtype=torch.float32)
         rew = torch.as_tensor(batch.reward, dtype=torch.float32)
@@ -274,9 +277,7 @@ class Agent:
             self.critics.requires_grad_(False)
             u = self.actor(obs)
             q = self.critics[0](obs, u)
-            if cfg.prior_weight > 0.0:
-                if self.prior is None:
-                    raise RuntimeError("agent.prior_weight > 0 needs the physics prior: call Agent.set_prior")
+            if cfg.prior_weight > 0.0 and self.prior is not None:
                 u_prior = (obs @ self.prior.T).clamp(-1.0, 1.0)
                 prior_mse = torch.mean((u - u_prior) ** 2)
                 actor_loss = -q.mean() / q.detach().abs().mean().clamp_min(1e-6) + cfg.prior_weight * prior_mse
