@@ -109,6 +109,11 @@ class EvalConfig:
             raise ValueError("eval_seeds must be a non-empty list without repeats")
 
     @property
+    def sim_overrides(self) -> dict[str, Any]:
+        """What every method's simulator is given (the push switch)."""
+        return {"pushes": self.pushes}
+
+    @property
     def start(self) -> Path:
         return Path(self.start_checkpoint) if self.start_checkpoint else DEFAULT_CHECKPOINT
 
@@ -223,7 +228,7 @@ class Method:
         """The fast loop this method runs in (``overrides``: other :class:`LoopOptions` fields)."""
         opts: dict[str, Any] = {"world": cfg.world, "seed": seed, "max_time_s": cfg.max_time_s,
                                 "teacher": self.teacher, "teacher_profile": cfg.teacher_profile,
-                                "sim_overrides": {"pushes": cfg.pushes}}
+                                "sim_overrides": cfg.sim_overrides}
         return LoopOptions(**{**opts, **overrides})
 
 
@@ -307,7 +312,7 @@ def run_method(method: str, cfg: EvalConfig) -> dict[str, Any]:
     ckpt.parent.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     common = {"max_time_s": cfg.max_time_s, "teacher": m.teacher, "teacher_profile": cfg.teacher_profile,
-              "progress": False, "seed": cfg.agent_seed, "prior_samples": 0, "sim_overrides": {"pushes": cfg.pushes}}
+              "progress": False, "seed": cfg.agent_seed, "prior_samples": 0, "sim_overrides": cfg.sim_overrides}
 
     def after_learning_episode(log: EpisodeLog, res: EpisodeResult) -> None:
         _check_teacher_only(method, res)

@@ -52,6 +52,13 @@ def trust_bounds(u_prior: np.ndarray | torch.Tensor, radius: float) -> tuple:
     return np.clip(u_prior - radius, -1.0, 1.0), np.clip(u_prior + radius, -1.0, 1.0)
 
 
+def clip_to_trust_region(u: np.ndarray, obs: np.ndarray, prior: np.ndarray, radius: float) -> np.ndarray:
+    """Numpy ``u`` ((6,) or (N, 6)) clipped to within ``radius`` of ``clip(prior o_n, -1, 1)`` (``obs`` alike)."""
+    u_prior = np.clip(np.asarray(obs, dtype=np.float32).astype(np.float64) @ prior.T, -1.0, 1.0)
+    lo, hi = trust_bounds(u_prior, radius)
+    return np.minimum(np.maximum(u, lo), hi)
+
+
 class Actor(nn.Module):
     """``o_n -> u = tanh(mlp(o_n))``; with a trust region (:meth:`set_trust_region`) ``u`` is then clipped,
     per component, to within ``radius`` of the physics prior's ``clip(M o_n, -1, 1)``."""
@@ -127,9 +134,7 @@ class ActingPolicy:
                 h = self._act(h)
         u = np.tanh(h).astype(np.float64)
         if self._prior is not None:
-            lo, hi = trust_bounds(np.clip(x.reshape(h.shape[0], -1).astype(np.float64) @ self._prior.T, -1.0, 1.0),
-                                  self._radius)
-            u = np.minimum(np.maximum(u, lo), hi)
+            u = clip_to_trust_region(u, x.reshape(h.shape[0], -1), self._prior, self._radius)
         return u[0] if single else u
 
     def act(self, obs: np.ndarray, explore: bool = False) -> np.ndarray:
@@ -138,8 +143,7 @@ class ActingPolicy:
         if explore and self.exploration_std > 0.0:
             u = np.clip(u + self.rng.normal(0.0, self.exploration_std, size=u.shape), -1.0, 1.0)
             if self._prior is not None:
-                x = np.asarray(obs, dtype=np.float32).astype(np.float64)
-                u = np.clip(u, *trust_bounds(np.clip(x @ self._prior.T, -1.0, 1.0), self._radius))
+                u = clip_to_trust_region(u, obs, self._prior, self._radius)
         return u
 
 
@@ -226,8 +230,7 @@ class Agent:
         if explore and self.cfg.exploration_std > 0.0:
             u = np.clip(u + self.rng.normal(0.0, self.cfg.exploration_std, size=u.shape), -1.0, 1.0)
             if self.actor.prior is not None:
-                u_prior = np.clip(x.reshape(u.shape[0], -1).astype(np.float64) @ self.actor.prior.numpy().T, -1.0, 1.0)
-                u = np.clip(u, *trust_bounds(u_prior, self.actor.radius))
+                u = clip_to_trust_region(u, x.reshape(u.shape[0], -1), self.actor.prior.numpy(), self.actor.radius)
         return u[0] if single else u
 
     def acting_policy(self, rng: np.random.Generator | None = None) -> ActingPolicy:
