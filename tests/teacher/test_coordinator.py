@@ -231,3 +231,30 @@ def test_ticks_without_a_state_estimate_hand_the_first_tick_back_to_the_teacher(
     f.tick += 3
     d = f(OUTSIDE)                             # a gap that ends outside S: the trigger, named with the gap
     assert d.mode == "teacher" and d.reason == f"{co.R_TRIGGER_OUTSIDE}+{co.R_STATE_GAP}"
+
+
+def test_deferred_teacher_candidate_is_computed_only_where_it_is_applied() -> None:
+    """The fast loop passes the teacher's standby candidate as a function (Teacher.step(defer_standby)):
+    the coordinator calls it on the ticks where the teacher acts, and there only; the applied
+    actions are those of the same run with the candidate given outright."""
+    calls: list[int] = []
+
+    def deferred(tick: int):  # noqa: ANN202
+        def make() -> TeacherAction:
+            calls.append(tick)
+            return TeacherAction(action=TEACHER, certified=False, patch_active=False, patch_start=None,
+                                 age_ticks=0, level="default", e_star=np.zeros(10), tick=tick)
+        return make
+
+    c, ref = Coordinator(CoordinatorConfig(), TCFG), Feed()
+    students = [STUDENT, STUDENT, None, None, np.array([np.nan] * 6), STUDENT, STUDENT]
+    for k, st in enumerate(students):
+        d = c.step(k, 0.02 * k, IN_L, None, st, None, deferred(k))
+        r = ref(IN_L, student=st, certified=False)
+        assert np.array_equal(d.applied, r.applied) and d.source == r.source and d.reason == r.reason
+        if d.source == "student":
+            assert d.teacher_action is None and d.teacher_level == ""
+        else:
+            assert np.array_equal(d.teacher_action, TEACHER) and d.teacher_level == "default"
+    # student held one tick (2), then missing (3) and non-finite (4): the teacher acts there only
+    assert calls == [3, 4]

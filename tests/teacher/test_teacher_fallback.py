@@ -116,3 +116,26 @@ def test_invalid_inputs_and_internal_errors_never_raise() -> None:
         a = run_to_trigger(t, e_h(0.12), 2)
         assert a.level == "standstill" and "exception" in a.reason and t.counters["exception"] == 1
         assert np.all(np.isfinite(a.action)) and t.sets.in_A(a.action)
+
+
+def test_deferred_standby_is_the_standby_of_the_same_tick() -> None:
+    """Teacher.step(defer_standby=True) (the fast loop): with no patch active it returns a function that
+    gives exactly the candidate the plain step gives, even when called after the solve-ahead worker
+    was fed (the fast loop calls it from the coordinator, after the step); a patch tick returns the
+    action itself."""
+    cfg = load_teacher_config("default", {"worker": {"mode": "inline", "ahead": True}})
+    plain, lazy = Teacher(cfg), Teacher(cfg)
+    errs = [e_h(0.02), e_h(0.05, 0.1), e_h(0.12), e_h(0.1, 0.2)] + [e_h(0.03)] * (cfg.patch.tau + 3)
+    kinds, levels = set(), set()
+    for k, e in enumerate(errs):
+        a = plain.step(e, S_D + e, k)
+        b = lazy.step(e, S_D + e, k, defer_standby=True)
+        kinds.add(callable(b))
+        if callable(b):
+            assert not a.patch_active
+            b = b()
+            levels.add(b.level)
+        assert np.array_equal(a.action, b.action) and (a.level, a.certified, a.patch_active) == \
+            (b.level, b.certified, b.patch_active)
+    assert kinds == {True, False}           # both standby and patch ticks were seen
+    assert "presolved" in levels            # ... and standby ticks that use the worker's gain

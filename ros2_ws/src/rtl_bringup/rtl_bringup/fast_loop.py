@@ -279,7 +279,8 @@ class FastLoop:
         vx, wz = self._ref
         decision = None
         if self.teacher is not None and self.coordinator is not None:
-            t_act = self.teacher.step(e, s, k)
+            # the standby candidate (no patch active) is computed only where it is applied
+            t_act = self.teacher.step(e, s, k, defer_standby=True)
             decision = self.coordinator.step(k, t, e, s, proposal, None, t_act)
             action: np.ndarray | None = decision.applied
             source, reason, certified = decision.source, decision.reason, decision.certified
@@ -312,7 +313,7 @@ class FastLoop:
             if self.opts.state_source == "estimator" and sim.physics_steps % self._n_imu == 0:
                 imu = sim.imu()
                 self.estimator.predict(wire_time(imu.stamp), imu.quat_wxyz, imu.gyro, imu.acc)
-            _, qd, tau = sim.joint_state()
+            qd, tau = sim.joint_velocity_torque()
             p += float(motor_power_samples(tau, qd))
         return p / n
 

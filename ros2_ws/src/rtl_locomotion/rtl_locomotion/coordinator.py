@@ -21,6 +21,7 @@ import math
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
@@ -244,10 +245,15 @@ class Coordinator:
         return arr, R_STUDENT
 
     def step(self, tick: int, t: float, e: np.ndarray, s: np.ndarray | None, student_action: object,
-             student_stamp: float | None, teacher_action: TeacherAction | None) -> Decision:
+             student_stamp: float | None,
+             teacher_action: TeacherAction | Callable[[], TeacherAction] | None) -> Decision:
         """Decide the action for ``tick`` (time ``t``, s) from the error ``e``, the state ``s`` (for the
         record only), the student's candidate (``None`` if none arrived; ``student_stamp`` its time,
-        ``None`` when unstamped, e.g. in-process) and the teacher's candidate."""
+        ``None`` when unstamped, e.g. in-process) and the teacher's candidate.
+
+        The teacher's candidate may be deferred (a function returning it, ``Teacher.step(...,
+        defer_standby=True)``): it is then called only on ticks where the teacher is in charge or its
+        action is applied, and the record of the other ticks has no teacher candidate."""
         e = np.asarray(e, dtype=float).reshape(-1) if e is not None else np.full(STATE_DIM, np.nan)
         ev = self.schedule.update(tick, e)
         c = self.counters
@@ -258,7 +264,6 @@ class Coordinator:
         elif ev.reason in (R_HANDBACK, R_EARLY, R_INVALID_STATE):
             c[ev.reason] += 1
         student, s_reason = self._student(t, student_action, student_stamp)
-        t_arr = _finite_action(teacher_action.action) if teacher_action is not None else None
         gap = 0 if self._last_tick is None else int(tick) - self._last_tick - 1
         self._last_tick = int(tick)
         if gap > 0:                      # the estimator skipped ticks: when in doubt, the teacher acts
@@ -266,6 +271,9 @@ class Coordinator:
             c["state_gap_ticks"] += gap
 
         use_teacher = ev.mode == MODE_TEACHER or ev.reason == R_INVALID_STATE or student is None or gap > 0
+        if callable(teacher_action):     # deferred: computed only where it is needed
+            teacher_action = teacher_action() if use_teacher else None
+        t_arr = _finite_action(teacher_action.action) if teacher_action is not None else None
         if ev.mode == MODE_TEACHER:
             reason = ev.reason
         elif ev.reason == R_INVALID_STATE:

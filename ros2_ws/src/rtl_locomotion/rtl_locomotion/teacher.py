@@ -35,12 +35,14 @@ fallback chain.
 """
 from __future__ import annotations
 
+import functools
 import logging
 import math
 import threading
 import time
 from collections import Counter
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 import scipy.sparse as sp
@@ -1289,8 +1291,16 @@ class Teacher:
         return self.sets.clip_action(a)
 
     # --- public API ------------------------------------------------------------------------
-    def step(self, e: np.ndarray, s: np.ndarray, tick: int, feed: bool = True) -> TeacherAction:
-        """Schedule, trigger and act for one tick (see the class docstring). Never raises."""
+    def step(self, e: np.ndarray, s: np.ndarray, tick: int, feed: bool = True,
+             defer_standby: bool = False) -> TeacherAction | Callable[[], TeacherAction]:
+        """Schedule, trigger and act for one tick (see the class docstring). Never raises.
+
+        ``defer_standby`` (the fast loop): with no patch active, return a function that computes the
+        standby candidate instead of computing it (about 1 ms of certificate checks), so that it is
+        computed only on the ticks where the coordinator applies it. Call it before the next
+        :meth:`step` or :meth:`reset`: it reads the gains at hand, which only those change (a
+        finished background solve is taken in at the start of a step, not by :meth:`observe`).
+        """
         try:
             e = np.asarray(e, dtype=float).reshape(-1)
             s = np.asarray(s, dtype=float).reshape(-1)
@@ -1306,7 +1316,10 @@ class Teacher:
                 self.on_trigger(e, s, tick, ev.reason)
             elif ev.mode != "teacher" and self._patch is not None:
                 self._patch = None
-            out = self.act(e, s, tick)
+            if defer_standby and self._patch is None:
+                out: TeacherAction | Callable[[], TeacherAction] = functools.partial(self._safe_standby, e, s, tick)
+            else:
+                out = self.act(e, s, tick)
             if feed:
                 self.observe(e, s, tick)
             return out
@@ -1513,6 +1526,15 @@ class Teacher:
                     p.F, p.P = p.gain.F, p.gain.P
                     p.level = "best_uncertified:refreshed"
                     self.counters["uncertified_refreshed"] += 1
+
+    def _safe_standby(self, e: np.ndarray, s: np.ndarray, tick: int) -> TeacherAction:
+        """The deferred standby candidate of :meth:`step` (never raises)."""
+        try:
+            return self._standby(e, s, tick)
+        except Exception as err:  # noqa: BLE001 - never an exception in the control path
+            self.counters["exception"] += 1
+            log.exception("HA-Teacher standby failed: %s", err)
+            return self._standstill_action(e, s, tick, f"exception: {err!r}")
 
     def _standby(self, e: np.ndarray, s: np.ndarray, tick: int) -> TeacherAction:
         e_star = self.centre(e)

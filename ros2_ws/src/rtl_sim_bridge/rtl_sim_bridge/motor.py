@@ -105,10 +105,11 @@ def validate_command(names: list[str], q: list[float], dq: list[float], kp: list
 
 def clamp_torque(tau: np.ndarray, dq: np.ndarray, limits: MotorLimits) -> np.ndarray:
     """Clamp desired torques (N m) to the speed-derated limits at joint speeds ``dq`` (rad/s)."""
-    derate = np.clip(1.0 - np.abs(dq) / limits.speed, 0.0, 1.0)
-    same_direction = tau * dq > 0.0
-    lim = np.where(same_direction, limits.torque * derate, limits.torque)
-    return np.clip(tau, -lim, lim)
+    # np.minimum / np.maximum instead of np.clip: the same values, a fraction of the call overhead
+    # (this runs every physics step)
+    derate = np.minimum(np.maximum(1.0 - np.abs(dq) / limits.speed, 0.0), 1.0)
+    lim = np.where(tau * dq > 0.0, limits.torque * derate, limits.torque)
+    return np.minimum(np.maximum(tau, -lim), lim)
 
 
 class MotorModel:

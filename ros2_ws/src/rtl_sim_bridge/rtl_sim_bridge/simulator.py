@@ -42,6 +42,14 @@ class GroundTruth:
     height: float  # base height above the ground under it, m
 
 
+def _as_index(idx: list[int]) -> slice | np.ndarray:
+    """A slice for consecutive indices (numpy returns views, cheaply), else an index array."""
+    arr = np.asarray(idx, dtype=int)
+    if arr.size and np.array_equal(arr, np.arange(arr[0], arr[0] + arr.size)):
+        return slice(int(arr[0]), int(arr[0]) + arr.size)
+    return arr
+
+
 class Simulator:
     """MuJoCo Go2 + world, stepped at the model's timestep (2 ms)."""
 
@@ -64,9 +72,10 @@ class Simulator:
         self.dt = float(m.opt.timestep)
         self.steps_per_tick = self._steps_for(self.cfg.rates.control_hz)
         jids = [m.joint(name).id for name in JOINT_NAMES]
-        self._qadr = np.array([m.jnt_qposadr[j] for j in jids])
-        self._vadr = np.array([m.jnt_dofadr[j] for j in jids])
-        self._act = np.array([m.actuator(name).id for name in JOINT_NAMES])
+        # index arrays, as slices where contiguous (views: the per-step path copies nothing)
+        self._qadr = _as_index([m.jnt_qposadr[j] for j in jids])
+        self._vadr = _as_index([m.jnt_dofadr[j] for j in jids])
+        self._act = _as_index([m.actuator(name).id for name in JOINT_NAMES])
         self._base = m.body("base").id
         self._acc_adr = slice(m.sensor("imu_acc").adr[0], m.sensor("imu_acc").adr[0] + 3)
         self._gyro_adr = slice(m.sensor("imu_gyro").adr[0], m.sensor("imu_gyro").adr[0] + 3)
@@ -150,13 +159,13 @@ class Simulator:
 
     def step(self, n: int = 1) -> None:
         """Advance ``n`` physics steps: motor torques, scheduled pushes, integration."""
-        d = self.data
+        d, m = self.data, self.model
+        pushes = self.cfg.pushes and bool(self.world.pushes)
         for _ in range(n):
-            q = d.qpos[self._qadr]
-            dq = d.qvel[self._vadr]
-            d.ctrl[self._act] = self.motor.torques(q, dq, d.time)
-            d.xfrc_applied[self._base, :3] = self._push_force(d.time)
-            mujoco.mj_step(self.model, d)
+            d.ctrl[self._act] = self.motor.torques(d.qpos[self._qadr], d.qvel[self._vadr], d.time)
+            if pushes:
+                d.xfrc_applied[self._base, :3] = self._push_force(d.time)
+            mujoco.mj_step(m, d)
             self.physics_steps += 1
             self._imu_sum[:3] += d.sensordata[self._acc_adr]
             self._imu_sum[3:] += d.sensordata[self._gyro_adr]
@@ -176,6 +185,14 @@ class Simulator:
         return self.motor.damping
 
     # -- sensors ---------------------------------------------------------------------------
+    def joint_velocity_torque(self) -> tuple[np.ndarray, np.ndarray]:
+        """Joint velocities (rad/s) and applied torques (N m), JOINT_NAMES order, as read-only views
+        of the physics state (no copies: valid until the next step)."""
+        d = self.data
+        dq, tau = d.qvel[self._vadr], d.ctrl[self._act]
+        dq.flags.writeable = tau.flags.writeable = False
+        return dq, tau
+
     def joint_state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Joint positions (rad), velocities (rad/s), applied torques (N m), JOINT_NAMES order."""
         d = self.data
