@@ -7,6 +7,8 @@
     rtl node list                                    list nodes (like ros2 node)
     rtl bag info|play BAG ...                        inspect and replay MCAP bags (like ros2 bag)
     rtl teacher coverage [PROFILE ...]               certified fraction of S \\ L per teacher profile
+    rtl teacher stress [--students K,...] [--seeds S,...] [--profile P] [--max-time S] [--set K=V ...]
+                                                    the teacher against bad students in the fast loop
     rtl train [--world W] [--episodes N] [--from CKPT] [--out CKPT] [--eval]
                                                     train / evaluate the HP-Student in the fast loop
     rtl learn --from BAG... --out CKPT [--updates N] offline training on recorded runs' transitions
@@ -41,10 +43,15 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def teacher_main(argv: list[str]) -> int:
-    """`rtl teacher coverage [PROFILE ...]`."""
-    if not argv or argv[0] != "coverage":
-        print("usage: rtl teacher coverage [PROFILE ...]", file=sys.stderr)
+    """`rtl teacher coverage [PROFILE ...]` and `rtl teacher stress ...`."""
+    if not argv or argv[0] not in ("coverage", "stress"):
+        print("usage: rtl teacher coverage [PROFILE ...] | rtl teacher stress [options] (-h for them)",
+              file=sys.stderr)
         return 2
+    if argv[0] == "stress":
+        from rtl_bringup.teacher_stress import main as stress_main
+
+        return int(stress_main(argv[1:]) or 0)
     from rtl_locomotion.teacher_coverage import main as coverage_main
 
     return int(coverage_main(argv[1:]) or 0)

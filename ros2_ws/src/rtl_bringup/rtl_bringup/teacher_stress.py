@@ -1,0 +1,216 @@
+"""`rtl teacher stress`: the HA-Teacher against deliberately bad students, in the fast loop (no ROS).
+
+Issue 5's robot-level criterion, measured the way anyone can rerun it: a scripted student
+(:mod:`rtl_locomotion.scripted_student`: ``random`` in A, ``max_vx`` at A's forward limit, ``nan``,
+``outside``, ...; ``none``: the teacher alone) drives the wild course with the teacher and the
+coordinator on, for a fixed sim time per world seed. Per run it reports whether the robot fell, the
+teacher's share of the ticks and the certified share of those, the patches, the ticks on which ``e`` was
+outside S other than a patch's first tick (the criterion allows only that one), and the largest roll,
+pitch and roll/pitch rate. Exit code 0 when no run fell and no run left S late, 1 otherwise, 2 on bad
+usage. The same objects as the node graph (the fast loop's equivalence test checks that), so a run
+here is what the graph would do with the same seed, in lockstep.
+
+    rtl teacher stress [--students random,max_vx] [--seeds 0,1] [--profile P] [--world W]
+                       [--max-time S] [--pushes] [--set SECTION.KEY=VALUE ...] [--jobs J] [--json PATH]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+import yaml
+
+from rtl_locomotion.scripted_student import KINDS
+from rtl_locomotion.teacher_model import REGION_OUTSIDE
+
+STUDENTS = ("none",) + KINDS          # none: the teacher alone (no student publishes)
+
+
+@dataclass
+class StressOptions:
+    """One stress sweep (the CLI's options)."""
+
+    students: list[str] = field(default_factory=lambda: ["random", "max_vx"])
+    seeds: list[int] = field(default_factory=lambda: [0, 1])
+    profile: str | None = None           # teacher profile (None: default)
+    world: str = "wild"
+    max_time_s: float = 60.0
+    pushes: bool = False                 # the world's push schedule (off: the bad student is the only disturbance)
+    teacher_overrides: dict[str, Any] = field(default_factory=dict)
+
+    def validate(self) -> None:
+        bad = [s for s in self.students if s not in STUDENTS]
+        if bad or not self.students:
+            raise ValueError(f"students must be some of {', '.join(STUDENTS)} (got {', '.join(bad) or 'none'})")
+        if not self.seeds:
+            raise ValueError("give at least one seed")
+        if not (self.max_time_s > 0.0 and math.isfinite(self.max_time_s)):
+            raise ValueError(f"max time must be a positive number of seconds (got {self.max_time_s})")
+
+
+@dataclass
+class StressResult:
+    """One run: a student on one world seed."""
+
+    student: str
+    seed: int
+    fell: bool
+    fall_time_s: float | None
+    sim_time_s: float
+    waypoints: str                        # reached / total
+    teacher_share: float                  # of all ticks
+    certified_share: float                # of the teacher's ticks
+    patches: int
+    outside_S_late: int                   # ticks with e outside S that are not a patch's first tick
+    max_roll: float                       # rad
+    max_pitch: float                      # rad
+    max_rp_rate: float                    # max |wx|, |wy|, rad/s
+    wall_s: float
+
+    @property
+    def passed(self) -> bool:
+        return not self.fell and self.outside_S_late == 0
+
+
+class _Scripted:
+    """A scripted student behind the fast loop's Student protocol, seeded like the world."""
+
+    def __init__(self, kind: str, seed: int) -> None:
+        from rtl_locomotion.scripted_student import ScriptedStudent
+
+        self.script = ScriptedStudent(kind, seed=seed)
+
+    def act(self, tick: int, t: float, obs: np.ndarray) -> np.ndarray | None:
+        return self.script.action(t)
+
+
+def stress_run(student: str, seed: int, opts: StressOptions) -> StressResult:
+    """Run one student on one seed (see the module docstring)."""
+    from rtl_bringup.fast_loop import FastLoop, LoopOptions
+
+    loop = FastLoop(LoopOptions(world=opts.world, seed=seed, max_time_s=opts.max_time_s,
+                                teacher_profile=opts.profile, teacher_overrides=opts.teacher_overrides or None,
+                                stop_when_done=False, sim_overrides={"pushes": opts.pushes}),
+                    None if student == "none" else _Scripted(student, seed))
+    sets = loop.coordinator.sets if loop.coordinator is not None else None
+    late = [0]
+    peak = np.zeros(3)                    # |roll|, |pitch|, max(|wx|, |wy|)
+
+    def on_tick(rec, info) -> None:  # noqa: ANN001 - TickRecord, dict
+        e = rec.e
+        peak[:] = np.maximum(peak, (abs(e[1]), abs(e[2]), max(abs(e[7]), abs(e[8]))))
+        d = rec.decision
+        if sets is not None and sets.region(e) == REGION_OUTSIDE and not (d is not None and d.new_patch):
+            late[0] += 1
+
+    try:
+        w0 = time.perf_counter()
+        res = loop.run_episode(keep_records=False, on_tick=on_tick)
+        wall = time.perf_counter() - w0
+    finally:
+        loop.close()
+    return StressResult(
+        student=student, seed=seed, fell=res.fell, fall_time_s=res.fall_time, sim_time_s=round(res.sim_time, 3),
+        waypoints=f"{res.waypoints_reached}/{res.waypoints_total}", teacher_share=round(res.teacher_share, 4),
+        certified_share=round(res.certified_ticks / res.teacher_ticks, 4) if res.teacher_ticks else 0.0,
+        patches=res.patches, outside_S_late=late[0], max_roll=round(float(peak[0]), 3),
+        max_pitch=round(float(peak[1]), 3), max_rp_rate=round(float(peak[2]), 2), wall_s=round(wall, 1))
+
+
+def format_row(r: StressResult) -> str:
+    outcome = f"FELL at {r.fall_time_s:.1f} s" if r.fell else f"up {r.sim_time_s:.0f} s"
+    return (f"{r.student:>12} {r.seed:>5}  {outcome:<16} {r.waypoints:>4}  {100 * r.teacher_share:5.1f} %"
+            f"  {100 * r.certified_share:5.1f} %  {r.patches:>4}  {r.outside_S_late:>5}"
+            f"  {r.max_roll:4.2f}  {r.max_pitch:4.2f}  {r.max_rp_rate:5.1f}  {r.wall_s:5.0f}")
+
+
+HEADER = (f"{'student':>12} {'seed':>5}  {'outcome':<16} {'wp':>4}  {'teacher':>7}  {'certif.':>7}  {'pat.':>4}"
+          f"  {'S-late':>5}  {'roll':>4}  {'pitch':>4}  {'|w|':>5}  {'wall s':>5}")
+
+
+def run(opts: StressOptions, jobs: int = 1, out=None) -> list[StressResult]:  # noqa: ANN001 - a text stream
+    """Every (student, seed) pair, ``jobs`` at a time; a row printed (to ``out``, default stdout) as each
+    run finishes."""
+    opts.validate()
+    out = sys.stdout if out is None else out
+    pairs = [(s, seed) for s in opts.students for seed in opts.seeds]
+    print(f"rtl teacher stress: {len(pairs)} runs of {opts.max_time_s:g} s on '{opts.world}' "
+          f"(teacher profile {opts.profile or 'default'}, pushes {'on' if opts.pushes else 'off'}"
+          + (f", overrides {json.dumps(opts.teacher_overrides)}" if opts.teacher_overrides else "") + ")",
+          file=out, flush=True)
+    print(HEADER, file=out, flush=True)
+    results: list[StressResult] = []
+    if jobs <= 1:
+        for s, seed in pairs:
+            results.append(stress_run(s, seed, opts))
+            print(format_row(results[-1]), file=out, flush=True)
+    else:
+        import multiprocessing as mp
+
+        for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+            os.environ.setdefault(var, "1")
+        with ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn")) as pool:
+            futures = [pool.submit(stress_run, s, seed, opts) for s, seed in pairs]
+            for fut in as_completed(futures):
+                results.append(fut.result())
+                print(format_row(results[-1]), file=out, flush=True)
+    order = {p: i for i, p in enumerate(pairs)}
+    results.sort(key=lambda r: order[(r.student, r.seed)])
+    falls = sum(r.fell for r in results)
+    late = sum(r.outside_S_late > 0 for r in results)
+    print(f"{len(results) - falls} of {len(results)} runs stayed up; {late} left S after a patch's first tick",
+          file=out, flush=True)
+    return results
+
+
+def _overrides(items: list[str]) -> dict[str, Any]:
+    """``SECTION.KEY=VALUE`` (VALUE in YAML) -> ``{SECTION: {KEY: VALUE}}``."""
+    over: dict[str, Any] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        section, dot, name = key.partition(".")
+        if not (sep and dot and section and name):
+            raise ValueError(f"--set wants SECTION.KEY=VALUE (got {item!r})")
+        over.setdefault(section, {})[name] = yaml.safe_load(value)
+    return over
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="rtl teacher stress", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--students", default="random,max_vx", help=f"comma-separated, of: {', '.join(STUDENTS)}")
+    ap.add_argument("--seeds", default="0,1", help="comma-separated world seeds (the student is seeded alike)")
+    ap.add_argument("--profile", default=None, help="teacher profile name or YAML path (default: default)")
+    ap.add_argument("--world", default="wild")
+    ap.add_argument("--max-time", type=float, default=60.0, help="sim seconds per run")
+    ap.add_argument("--pushes", action=argparse.BooleanOptionalAction, default=False,
+                    help="apply the world's push schedule too (default: off)")
+    ap.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                    help="teacher profile override, e.g. sets.teacher_d=[10,10,10,20,20,20] (repeatable)")
+    ap.add_argument("--jobs", type=int, default=1, help="runs in parallel processes")
+    ap.add_argument("--json", default=None, help="write the results here as JSON")
+    a = ap.parse_args(argv)
+    try:
+        opts = StressOptions(students=[s.strip() for s in a.students.split(",") if s.strip()],
+                             seeds=[int(x) for x in a.seeds.split(",") if x.strip()], profile=a.profile,
+                             world=a.world, max_time_s=a.max_time, pushes=a.pushes,
+                             teacher_overrides=_overrides(a.set))
+        opts.validate()
+        if a.jobs < 1:
+            raise ValueError(f"--jobs must be >= 1 (got {a.jobs})")
+    except ValueError as err:
+        print(f"rtl teacher stress: {err}", file=sys.stderr)
+        return 2
+    results = run(opts, jobs=a.jobs)
+    if a.json:
+        with open(a.json, "w") as fh:
+            json.dump({"options": asdict(opts), "runs": [asdict(r) | {"passed": r.passed} for r in results]},
+                      fh, indent=1)
+    return 0 if all(r.passed for r in results) else 1

@@ -1,0 +1,42 @@
+"""`rtl teacher stress`: bad students against the teacher in the fast loop, and its verdict."""
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from rtl_bringup.cli import main as rtl
+from rtl_bringup.teacher_stress import StressOptions, stress_run
+
+
+def test_nan_student_and_teacher_alone_stay_up_and_are_reported(tmp_path, capsys) -> None:  # noqa: ANN001
+    out = tmp_path / "stress.json"
+    rc = rtl(["teacher", "stress", "--students", "nan,none", "--seeds", "3", "--world", "flat",
+              "--max-time", "3", "--jobs", "2", "--json", str(out)])
+    text = capsys.readouterr().out
+    assert rc == 0, text
+    runs = json.loads(out.read_text())["runs"]
+    assert [(r["student"], r["seed"]) for r in runs] == [("nan", 3), ("none", 3)]
+    for r in runs:
+        assert r["passed"] and not r["fell"] and r["sim_time_s"] == pytest.approx(3.0, abs=0.03)
+        # every tick a NaN (or no) action came, so the teacher acted on every tick
+        assert r["teacher_share"] == pytest.approx(1.0) and r["patches"] >= 1
+        assert 0.0 < r["certified_share"] <= 1.0 and r["outside_S_late"] == 0
+    assert "2 of 2 runs stayed up" in text and "nan" in text
+
+
+def test_leaving_S_after_a_patch_start_fails_the_run() -> None:
+    """A safety set far smaller than the robot's walking errors: e is outside S on ticks that are not a
+    patch's first, which the criterion does not allow; the verdict says so."""
+    opts = StressOptions(students=["nan"], seeds=[3], world="flat", max_time_s=1.0,
+                         teacher_overrides={"sets": {"c": [0.002, 0.002]}})
+    r = stress_run("nan", 3, opts)
+    assert r.outside_S_late > 10 and not r.passed
+
+
+@pytest.mark.parametrize("args, msg", [(["--students", "bogus"], "students must be"),
+                                       (["--set", "sets.c"], "SECTION.KEY=VALUE"),
+                                       (["--max-time", "-1"], "positive"), (["--jobs", "0"], "--jobs")])
+def test_bad_usage_is_refused_with_a_reason(args, msg, capsys) -> None:  # noqa: ANN001
+    assert rtl(["teacher", "stress", *args]) == 2
+    assert msg in capsys.readouterr().err
