@@ -68,5 +68,9 @@ def test_guard_rows_trigger_a_patch_but_are_not_safety_rows() -> None:
     assert sets.region(e) == "L"
     e[7] = 1.2 * sets.g[0]                               # wx beyond its guard, every safety row at 0
     assert sets.region(e) == "S\\L" and sets.in_S(e) and not sets.in_L(e)
-    assert sets.in_A(np.array([0, 0, 0, 19.0, 0, 0]))    # A is the paper's; the teacher's own box is smaller
+    assert sets.in_A(np.array([0, 0, 0, 19.0, 0, 0]))    # A is the paper's
     assert np.all(np.abs(sets.clip_action(np.full(6, 50.0))) <= sets.d)
+    # teacher_d: the teacher's own, smaller box; A (what the coordinator accepts) stays the paper's
+    small = load_teacher_config("wild", {"sets": {"teacher_d": [10.0] * 6}}).teacher_sets()
+    assert small.in_A(np.array([0, 0, 0, 19.0, 0, 0]))
+    assert np.array_equal(np.abs(small.clip_action(np.full(6, 50.0))), np.full(6, 10.0))

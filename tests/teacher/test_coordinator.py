@@ -31,7 +31,7 @@ class Feed:
 
     def __init__(self, cfg: CoordinatorConfig | None = None, tcfg=TCFG) -> None:  # noqa: ANN001
         self.c = Coordinator(cfg or CoordinatorConfig(), tcfg)
-        self.sched = PatchSchedule(tcfg.teacher_sets(), tcfg.patch.tau, tcfg.early_handback)
+        self.sched = PatchSchedule(tcfg.teacher_sets(), tcfg.patch.tau, tcfg.early_handback, tcfg.probation)
         self.tick = 0
 
     def __call__(self, e: np.ndarray, student=STUDENT, stamp: float | None = None,  # noqa: ANN001
@@ -110,6 +110,53 @@ def test_repatch_at_window_end_if_outside_L_then_handback() -> None:
     d = f(IN_L)
     assert d.reason == co.R_STUDENT
     assert d.counters[co.R_REPATCH] == 1 and d.counters[co.R_HANDBACK] == 1 and d.counters["patches"] == 2
+
+
+def _patch_then_handback(f: Feed, quiet_ticks: int) -> list[co.Decision]:
+    """``quiet_ticks`` student ticks in L, then e enters the margin once and is back in L at once: the
+    decisions until the student is in charge again (the trigger tick first)."""
+    for _ in range(quiet_ticks):
+        assert f(IN_L).mode == "student"
+    out = [f(MARGIN)]
+    assert out[0].new_patch and out[0].reason == co.R_TRIGGER
+    while True:
+        out.append(f(IN_L))
+        if out[-1].mode == "student":
+            return out
+
+
+def test_probation_option_keeps_teaching_after_quick_retriggers() -> None:
+    """A trigger within quick_ticks of a hand-back owes 1, then 2, 4 ... more windows (each a new patch,
+    reason probation), capped at max_windows; a trigger after a longer student spell owes none."""
+    tcfg = load_teacher_config("default", {"patch": {"chi": 0.15, "alpha": 0.5, "tau": TAU, "epsilon": 3.0,
+                                                     "theta": 0.85},
+                                           "probation": {"enabled": True, "quick_ticks": 3, "max_windows": 3}})
+    f = Feed(tcfg=tcfg)
+    f(IN_L)
+
+    def windows(decisions: list[co.Decision]) -> list[str]:
+        return [d.reason for d in decisions if d.new_patch]
+
+    assert windows(_patch_then_handback(f, 0)) == [co.R_TRIGGER]                       # the first: none owed
+    assert windows(_patch_then_handback(f, 2)) == [co.R_TRIGGER, co.R_PROBATION]       # quick: 1 more
+    run = _patch_then_handback(f, 2)                                                   # quick again: 2 more
+    assert windows(run) == [co.R_TRIGGER] + [co.R_PROBATION] * 2
+    assert len(run) == 3 * TAU + 1 and all(d.mode == "teacher" for d in run[:-1])
+    assert run[-1].reason == co.R_HANDBACK
+    assert windows(_patch_then_handback(f, 1)) == [co.R_TRIGGER] + [co.R_PROBATION] * 3   # 4, capped at 3
+    assert windows(_patch_then_handback(f, 5)) == [co.R_TRIGGER]                       # a longer spell: reset
+    assert windows(_patch_then_handback(f, 3)) == [co.R_TRIGGER]                       # 4 ticks after: not quick
+    assert windows(_patch_then_handback(f, 2)) == [co.R_TRIGGER, co.R_PROBATION]       # quick again: 1
+    d = run[-1]
+    assert d.counters[co.R_PROBATION] >= 3 and d.counters["patches"] >= 6
+    # the teacher's own schedule (the stub's copy) agreed on every window
+    assert d.counters.get("teacher_out_of_sync", 0) == 0
+    # off by default: the same quick re-trigger is handed back after its one window
+    g = Feed()
+    g(IN_L)
+    _patch_then_handback(g, 0)
+    assert windows(_patch_then_handback(g, 1)) == [co.R_TRIGGER]
+    assert not load_teacher_config("default").probation.enabled
 
 
 def test_early_handback_option() -> None:

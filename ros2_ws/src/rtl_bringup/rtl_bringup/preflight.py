@@ -4,6 +4,8 @@ Each node module we ship has a check here that reads the same parameters the nod
 the same YAML files through the same typed loaders, so an unknown key, a wrong type, an
 out-of-range value or an inconsistent teacher profile (``theta + chi*eta < 1``, ``tau >= tau_min``)
 stops ``rtl launch`` with one line naming the file, the key and the rule, and no process is started.
+The teacher and the coordinator must also run the same patch schedule (sets, tau, early hand-back,
+probation: each side decides from ``e`` alone when a patch starts), else that is refused too.
 Modules without a check (a user's own node) are started as they are.
 """
 from __future__ import annotations
@@ -57,19 +59,40 @@ def _navigation(p: dict[str, Any], node: str) -> None:
     load_world_config(p.get("world") or "wild")
 
 
-def _teacher(p: dict[str, Any], node: str) -> None:
+def _teacher(p: dict[str, Any], node: str) -> Any:  # noqa: ANN401 - a TeacherConfig
     from rtl_locomotion.teacher_model import load_teacher_config
 
-    load_teacher_config(p.get("config") or None, overrides=_mapping(p, "overrides", node))
+    return load_teacher_config(p.get("config") or None, overrides=_mapping(p, "overrides", node))
 
 
-def _coordinator(p: dict[str, Any], node: str) -> None:
+def _coordinator(p: dict[str, Any], node: str) -> Any:  # noqa: ANN401 - a TeacherConfig
     from rtl_locomotion.coordinator import load_coordinator_config
     from rtl_locomotion.teacher_model import load_teacher_config
 
     load_coordinator_config(p.get("config") or None)
-    load_teacher_config(p.get("teacher_config") or None)
+    tcfg = load_teacher_config(p.get("teacher_config") or None)
     _student({"config": p.get("student_config")}, node)       # the reward of its /locomotion/transitions
+    return tcfg
+
+
+def schedule_of(tcfg: Any) -> dict[str, Any]:  # noqa: ANN401 - a TeacherConfig
+    """What decides when a patch starts and ends (``coordinator.PatchSchedule``'s inputs)."""
+    from dataclasses import asdict
+
+    sets = asdict(tcfg.sets)
+    return {"sets": {k: sets[k] for k in ("C", "c", "eta", "guard_C", "guard_c")}, "tau": tcfg.patch.tau,
+            "early_handback": asdict(tcfg.early_handback), "probation": asdict(tcfg.probation)}
+
+
+def _same_schedule(teachers: dict[str, Any], coordinators: dict[str, Any]) -> None:
+    for t_name, t_cfg in teachers.items():
+        for c_name, c_cfg in coordinators.items():
+            a, b = schedule_of(t_cfg), schedule_of(c_cfg)
+            diff = [k for k in a if a[k] != b[k]]
+            if diff:
+                raise ConfigError(f"nodes '{t_name}' and '{c_name}'", ", ".join(diff),
+                                  "the teacher's profile (config, overrides) and the coordinator's "
+                                  "(teacher_config) must give the same patch schedule")
 
 
 def _student(p: dict[str, Any], node: str) -> None:
@@ -90,7 +113,7 @@ def _fault_relay(p: dict[str, Any], node: str) -> None:
     fault_spec(_mapping(p, "fault", node), f"node '{node}' parameter 'fault'")
 
 
-CHECKS: dict[str, Callable[[dict[str, Any], str], None]] = {
+CHECKS: dict[str, Callable[[dict[str, Any], str], Any]] = {
     "rtl_sim_bridge.bridge_node": _bridge,
     "rtl_sensing.sensing_node": _sensing,
     "rtl_navigation.navigation_node": _navigation,
@@ -105,16 +128,23 @@ CHECKS: dict[str, Callable[[dict[str, Any], str], None]] = {
 def check_profile(profile: Any) -> list[str]:
     """Load every node's configuration (ConfigError on the first bad one); return the checked node names."""
     checked = []
+    teachers: dict[str, Any] = {}
+    coordinators: dict[str, Any] = {}
     for spec in profile.nodes:
         check = CHECKS.get(spec.module)
         if check is None:
             continue
         try:
-            check(profile.node_params(spec), spec.name)
+            loaded = check(profile.node_params(spec), spec.name)
         except ConfigError:
             raise                                 # already one line naming the file, key and rule
         except (ValueError, OSError) as err:      # a loader's own error that is not a ConfigError
             raise ConfigError(f"node '{spec.name}'", spec.module, str(err).splitlines()[0] if str(err) else
                               type(err).__name__) from None
         checked.append(spec.name)
+        if spec.module == "rtl_locomotion.teacher_node":
+            teachers[spec.name] = loaded
+        elif spec.module == "rtl_locomotion.coordinator_node":
+            coordinators[spec.name] = loaded
+    _same_schedule(teachers, coordinators)
     return checked

@@ -5,7 +5,9 @@
   when ``e(k)`` is already outside S or leaves L with no usable previous state (start-up). The teacher
   then acts for ``k .. k+tau-1`` without re-triggering; at ``k+tau`` it hands back if ``e`` is in L,
   else a new patch starts at once. Optionally (``early_handback``, off by default) it hands back
-  earlier once ``e`` is well inside L. The teacher runs its own copy on the same ``e`` stream, so both
+  earlier once ``e`` is well inside L. Optionally (``probation``, off by default) a student that drives
+  ``e`` out of L again within a few ticks of a hand-back gets the robot back only after 1, 2, 4 ...
+  more windows, each a new patch. The teacher runs its own copy on the same ``e`` stream, so both
   sides agree on when a patch starts without talking to each other.
 * :class:`Coordinator` adds the student checks (missing for more than ``hold_missing_ticks``, stale,
   non-finite, outside A: the teacher's action is applied instead; after ticks without a state estimate,
@@ -27,8 +29,8 @@ import numpy as np
 
 from rtl_common.config import load_yaml, spec
 from rtl_locomotion.teacher_model import (ACTION_DIM, REGION_INVALID, REGION_L, REGION_OUTSIDE,
-                                          STATE_DIM, EarlyHandbackConfig, TeacherAction, TeacherConfig,
-                                          TeacherSets, load_teacher_config)
+                                          STATE_DIM, EarlyHandbackConfig, ProbationConfig, TeacherAction,
+                                          TeacherConfig, TeacherSets, load_teacher_config)
 
 CONFIG = Path(__file__).with_name("config") / "coordinator.yaml"
 
@@ -62,6 +64,7 @@ R_WINDOW = "teacher_window"                   # inside the teaching window
 R_REPATCH = "repatch"                         # window over, e still outside L: new patch at once
 R_HANDBACK = "handback"                       # window over, e in L
 R_EARLY = "early_handback"
+R_PROBATION = "probation"                     # window over, e in L, but the student is on probation: new patch
 R_INVALID_STATE = "state_invalid"             # e non-finite: the teacher's (stand-still) action
 R_STATE_GAP = "state_gap"                     # ticks without a state estimate before this one: the teacher acts
 TRIGGER_REASONS = (R_TRIGGER, R_TRIGGER_OUTSIDE, R_TRIGGER_NO_PREV)
@@ -83,10 +86,12 @@ class ScheduleStep:
 class PatchSchedule:
     """Trigger / window / re-patch / hand-back logic, shared by the coordinator and the teacher."""
 
-    def __init__(self, sets: TeacherSets, tau: int, early: EarlyHandbackConfig | None = None) -> None:
+    def __init__(self, sets: TeacherSets, tau: int, early: EarlyHandbackConfig | None = None,
+                 probation: ProbationConfig | None = None) -> None:
         self.sets = sets
         self.tau = int(tau)
         self.early = early or EarlyHandbackConfig()
+        self.probation = probation or ProbationConfig()
         self.reset()
 
     def reset(self) -> None:
@@ -94,6 +99,16 @@ class PatchSchedule:
         self.start: int | None = None
         self.end: int | None = None
         self.prev_region: str | None = None
+        self.last_handback: int | None = None
+        self.probation_level = 0      # windows owed after the latest quick re-trigger (0: none)
+        self.extra_windows = 0        # of those, still to come
+
+    def _on_student_trigger(self, tick: int) -> None:
+        """A patch starts from student mode: quick after the last hand-back -> probation (doubling)."""
+        pr = self.probation
+        quick = pr.enabled and self.last_handback is not None and tick - self.last_handback <= pr.quick_ticks
+        self.probation_level = min(max(1, 2 * self.probation_level), pr.max_windows) if quick else 0
+        self.extra_windows = self.probation_level
 
     def _begin(self, tick: int, reason: str, region: str) -> ScheduleStep:
         self.active, self.start, self.end = True, tick, tick + self.tau
@@ -110,18 +125,24 @@ class PatchSchedule:
         if self.active:
             assert self.start is not None and self.end is not None
             if tick < self.end:
-                if (self.early.enabled and tick - self.start >= self.early.min_ticks
+                if (self.early.enabled and self.extra_windows == 0 and tick - self.start >= self.early.min_ticks
                         and bool(np.all(self.sets.rows(e) <= self.early.level * self.sets.eta))
                         and self.sets.guard_ok(e)):
                     self.active = False
+                    self.last_handback = tick
                     return ScheduleStep(MODE_STUDENT, False, R_EARLY, region, None, None)
                 return ScheduleStep(MODE_TEACHER, False, R_WINDOW, region, self.start, self.end)
             if region == REGION_L:
+                if self.extra_windows > 0:
+                    self.extra_windows -= 1
+                    return self._begin(tick, R_PROBATION, region)
                 self.active = False
+                self.last_handback = tick
                 return ScheduleStep(MODE_STUDENT, False, R_HANDBACK, region, None, None)
             return self._begin(tick, R_REPATCH, region)
         if region == REGION_L:
             return ScheduleStep(MODE_STUDENT, False, "", region, None, None)
+        self._on_student_trigger(tick)
         if region == REGION_OUTSIDE:
             return self._begin(tick, R_TRIGGER_OUTSIDE, region)
         return self._begin(tick, R_TRIGGER if prev == REGION_L else R_TRIGGER_NO_PREV, region)
@@ -211,7 +232,8 @@ class Coordinator:
         self.cfg = cfg or CoordinatorConfig()
         self.teacher_cfg = teacher_cfg or load_teacher_config()
         self.sets = self.teacher_cfg.teacher_sets()
-        self.schedule = PatchSchedule(self.sets, self.teacher_cfg.patch.tau, self.teacher_cfg.early_handback)
+        self.schedule = PatchSchedule(self.sets, self.teacher_cfg.patch.tau, self.teacher_cfg.early_handback,
+                                      self.teacher_cfg.probation)
         self.P = np.array(self.cfg.P, dtype=float)
         self.counters: Counter[str] = Counter()
         self._last_student: np.ndarray | None = None

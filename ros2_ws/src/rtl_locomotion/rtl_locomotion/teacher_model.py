@@ -399,6 +399,22 @@ class EarlyHandbackConfig:
 
 
 @dataclass
+class ProbationConfig:
+    """Longer teaching for a student that drives the robot out again at once (off by default).
+
+    A trigger within ``quick_ticks`` of a hand-back puts the student on probation: at the end of that
+    window, although ``e`` is back in L, the teacher keeps acting for 1 more window (each a new certified
+    patch at the state of its start); every further quick re-trigger doubles the count, up to
+    ``max_windows``; a trigger after a longer student spell resets it. Decided from ``e`` alone, so the
+    teacher's and the coordinator's schedules stay in step. Each window is a full patch of tau >= tau_min
+    (Theorem 2), so the guarantees are those of a re-patch."""
+
+    enabled: bool = spec(False, doc="keep teaching after quick re-triggers (see the class docstring)")
+    quick_ticks: int = spec(25, ge=1, le=100000, doc="a trigger this few ticks after a hand-back is quick")
+    max_windows: int = spec(8, ge=1, le=1000, doc="at most this many windows in a row after quick re-triggers")
+
+
+@dataclass
 class StandstillConfig:
     """Last-resort action when no verified gain exists: hold height and attitude, stop moving (clipped to A)."""
 
@@ -420,6 +436,7 @@ class TeacherConfig:
     solver: SolverConfig = field(default_factory=SolverConfig)
     worker: WorkerConfig = field(default_factory=WorkerConfig)
     early_handback: EarlyHandbackConfig = field(default_factory=EarlyHandbackConfig)
+    probation: ProbationConfig = field(default_factory=ProbationConfig)
     standstill: StandstillConfig = field(default_factory=StandstillConfig)
 
     def validate(self) -> None:

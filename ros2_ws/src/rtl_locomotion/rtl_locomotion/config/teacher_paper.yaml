@@ -59,6 +59,10 @@ early_handback:
   enabled: false
   min_ticks: 5
   level: 0.8
+probation:                  # longer teaching after quick re-triggers (coordinator.PatchSchedule; off)
+  enabled: false
+  quick_ticks: 25           # a trigger within this many ticks of a hand-back is quick
+  max_windows: 8            # windows in a row owed after quick re-triggers: 1, 2, 4, ... up to this
 standstill:
   kp_h: 50.0
   kd_v: 5.0

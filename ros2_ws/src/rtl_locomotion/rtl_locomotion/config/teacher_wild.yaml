@@ -1,11 +1,14 @@
-# HA-Teacher, the experimental 'wild' profile: the default profile (teacher.yaml, whose header explains
-# chi/theta, alpha, gamma, kappa and zoh) plus roll/pitch rows in S, guard rows on the roll/pitch rates
-# and a smaller teacher action box. docs/teacher.md ("Second/Third integration") has the measurements.
+# HA-Teacher, the 'wild' profile, for a student that cannot be trusted: the default profile (teacher.yaml,
+# whose header explains chi/theta, alpha, gamma, kappa and zoh) plus roll/pitch rows in S, guard rows on
+# the roll/pitch rates, decoupled gains only and probation (longer teaching after quick re-triggers).
+# docs/teacher.md ("Second/Third/Eighth integration") has the measurements.
 # Load with rtl_locomotion.teacher_model.load_teacher_config("wild").
-# Measured (`rtl teacher coverage wild --grid 3 --samples 1`: 1040 states of S \ L): certified 23.1 % at
-# zero attitude, 65.0 % over random roll/pitch/yaw in +-0.2 rad; all failures are containment.
-# In runtime learning on the wild course it made the physics-prior student fall (episodes 0-1 at
-# 16.1 s and 16.9 s), where the default profile did not: not a default.
+# Measured (`rtl teacher coverage wild --grid 3 --samples 1`: 1040 states of S \ L): certified 53.8 % at
+# zero attitude, 89.0 % over random roll/pitch/yaw in +-0.2 rad; all failures are containment.
+# `rtl teacher stress --profile wild --seeds 0,1,2,3,4,5` (60 s, no pushes): the random student in A
+# stays up on 6 of 6 seeds, the one at A's forward limit on 2 of 6 (the default profile: 0 of 2 each).
+# In runtime learning on the wild course an earlier version (guards, coupled gains) made the
+# physics-prior student fall where the default profile did not: not a default.
 profile: wild
 model:
   period: 0.02              # T, s: the control period (50 Hz)
@@ -22,7 +25,6 @@ sets:
     - [0, 0, 0, 0, 0, 0, 0, 1, 0, 0]      # |wx| > 1.0 rad/s
     - [0, 0, 0, 0, 0, 0, 0, 0, 1, 0]      # |wy| > 1.0 rad/s
   guard_c: [1.0, 1.0]
-  teacher_d: [10, 10, 10, 10, 10, 10]   # the teacher's gains stay within half of A's angular bound
   D:                        # action rows over a = [a_v (m/s^2), a_w (rad/s^2)]
     - [1, 0, 0, 0, 0, 0]
     - [0, 1, 0, 0, 0, 0]
@@ -57,7 +59,9 @@ solver:
   tol_feas: 1.0e-7
   time_limit_s: 0.1         # background solves
   trigger_budget_s: 0.008   # the solve at the trigger tick itself (age 0) must finish within this
-  couple_cascade: [0.2, 0.0]   # restricted fast stage first (channels < 0.2 decoupled), exact if needed
+  couple_cascade: [100.0]   # decoupled gains only: every channel its own block. The coupled stages
+                            # certify more states (67.7 % / 97.9 % in the sweep above) but their cross
+                            # terms brought the robot down more often (docs/teacher.md, eighth integration)
   decay_cascade: [1.0, 0.6, 0.35]  # then firmer gains (alpha x this) if Definition 2 fails
   iterative_refinement: false
 worker:
@@ -68,6 +72,10 @@ early_handback:
   enabled: false            # event-triggered early hand-back (documented option, off)
   min_ticks: 5
   level: 0.8
+probation:                  # longer teaching after quick re-triggers (coordinator.PatchSchedule)
+  enabled: true
+  quick_ticks: 25           # a trigger within this many ticks of a hand-back is quick
+  max_windows: 8            # windows in a row owed after quick re-triggers: 1, 2, 4, ... up to this
 standstill:
   kp_h: 50.0
   kd_v: 5.0
