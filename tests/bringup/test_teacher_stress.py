@@ -25,6 +25,21 @@ def test_nan_student_and_teacher_alone_stay_up_and_are_reported(tmp_path, capsys
     assert "2 of 2 runs stayed up" in text and "nan" in text
 
 
+def test_trace_has_every_tick(tmp_path) -> None:  # noqa: ANN001
+    import csv
+
+    from rtl_bringup.teacher_stress import TRACE_COLUMNS
+
+    opts = StressOptions(students=["random"], seeds=[2], world="flat", max_time_s=1.0, trace_dir=str(tmp_path))
+    r = stress_run("random", 2, opts)
+    rows = list(csv.DictReader((tmp_path / "random-seed2.csv").open()))
+    assert tuple(rows[0]) == TRACE_COLUMNS and len(rows) == round(r.sim_time_s / 0.02)
+    sources = {row["source"] for row in rows}
+    assert sources <= {"student", "teacher", "standstill"} and "teacher" in sources
+    assert all(abs(float(row["a_wx"])) <= 20.0 and 0.1 < float(row["true_height"]) < 0.5 for row in rows)
+    assert max(abs(float(row["e_roll"])) for row in rows) == pytest.approx(r.max_roll, abs=1e-3)
+
+
 def test_leaving_S_after_a_patch_start_fails_the_run() -> None:
     """A safety set far smaller than the robot's walking errors: e is outside S on ticks that are not a
     patch's first, which the criterion does not allow; the verdict says so."""

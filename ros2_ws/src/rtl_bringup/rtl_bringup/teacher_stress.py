@@ -12,6 +12,11 @@ here is what the graph would do with the same seed, in lockstep.
 
     rtl teacher stress [--students random,max_vx] [--seeds 0,1] [--profile P] [--world W]
                        [--max-time S] [--pushes] [--set SECTION.KEY=VALUE ...] [--jobs J] [--json PATH]
+                       [--trace DIR]
+
+``--trace DIR`` writes every run's ticks to ``DIR/<student>-seed<N>.csv`` (``TRACE_COLUMNS``): who
+acted and why, the certificate, ``e``, the applied action and the true base height, to look at a
+fall tick by tick.
 """
 from __future__ import annotations
 
@@ -32,6 +37,9 @@ from rtl_locomotion.scripted_student import KINDS
 from rtl_locomotion.teacher_model import REGION_OUTSIDE
 
 STUDENTS = ("none",) + KINDS          # none: the teacher alone (no student publishes)
+TRACE_COLUMNS = (("t", "source", "reason", "certified", "teacher_level")
+                 + tuple(f"e_{n}" for n in ("h", "roll", "pitch", "yaw", "vx", "vy", "vz", "wx", "wy", "wz"))
+                 + tuple(f"a_{n}" for n in ("vx", "vy", "vz", "wx", "wy", "wz")) + ("true_height",))
 
 
 @dataclass
@@ -45,6 +53,7 @@ class StressOptions:
     max_time_s: float = 60.0
     pushes: bool = False                 # the world's push schedule (off: the bad student is the only disturbance)
     teacher_overrides: dict[str, Any] = field(default_factory=dict)
+    trace_dir: str | None = None         # write each run's ticks here as CSV
 
     def validate(self) -> None:
         bad = [s for s in self.students if s not in STUDENTS]
@@ -103,6 +112,7 @@ def stress_run(student: str, seed: int, opts: StressOptions) -> StressResult:
     sets = loop.coordinator.sets if loop.coordinator is not None else None
     late = [0]
     peak = np.zeros(3)                    # |roll|, |pitch|, max(|wx|, |wy|)
+    rows: list[list[Any]] = []
 
     def on_tick(rec, info) -> None:  # noqa: ANN001 - TickRecord, dict
         e = rec.e
@@ -110,6 +120,10 @@ def stress_run(student: str, seed: int, opts: StressOptions) -> StressResult:
         d = rec.decision
         if sets is not None and sets.region(e) == REGION_OUTSIDE and not (d is not None and d.new_patch):
             late[0] += 1
+        if opts.trace_dir:
+            rows.append([round(rec.t, 3), rec.source, rec.reason, int(rec.certified),
+                         d.teacher_level if d is not None else "", *np.round(e, 5), *np.round(rec.applied, 4),
+                         round(float(loop.sim.ground_truth().height), 4)])
 
     try:
         w0 = time.perf_counter()
@@ -117,6 +131,16 @@ def stress_run(student: str, seed: int, opts: StressOptions) -> StressResult:
         wall = time.perf_counter() - w0
     finally:
         loop.close()
+    if opts.trace_dir:
+        import csv
+        from pathlib import Path
+
+        path = Path(opts.trace_dir) / f"{student}-seed{seed}.csv"
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with path.open("w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(TRACE_COLUMNS)
+            w.writerows(rows)
     return StressResult(
         student=student, seed=seed, fell=res.fell, fall_time_s=res.fall_time, sim_time_s=round(res.sim_time, 3),
         waypoints=f"{res.waypoints_reached}/{res.waypoints_total}", teacher_share=round(res.teacher_share, 4),
@@ -196,12 +220,13 @@ def main(argv: list[str] | None = None) -> int:
                     help="teacher profile override, e.g. sets.teacher_d=[10,10,10,20,20,20] (repeatable)")
     ap.add_argument("--jobs", type=int, default=1, help="runs in parallel processes")
     ap.add_argument("--json", default=None, help="write the results here as JSON")
+    ap.add_argument("--trace", default=None, metavar="DIR", help="write each run's ticks to DIR/<student>-seed<N>.csv")
     a = ap.parse_args(argv)
     try:
         opts = StressOptions(students=[s.strip() for s in a.students.split(",") if s.strip()],
                              seeds=[int(x) for x in a.seeds.split(",") if x.strip()], profile=a.profile,
                              world=a.world, max_time_s=a.max_time, pushes=a.pushes,
-                             teacher_overrides=_overrides(a.set))
+                             teacher_overrides=_overrides(a.set), trace_dir=a.trace)
         opts.validate()
         if a.jobs < 1:
             raise ValueError(f"--jobs must be >= 1 (got {a.jobs})")
