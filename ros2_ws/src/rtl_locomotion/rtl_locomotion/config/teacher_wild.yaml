@@ -5,8 +5,8 @@
 # Load with rtl_locomotion.teacher_model.load_teacher_config("wild").
 # Measured (`rtl teacher coverage wild --grid 3 --samples 1`: 1040 states of S \ L): certified 53.8 % at
 # zero attitude, 89.0 % over random roll/pitch/yaw in +-0.2 rad; all failures are containment.
-# `rtl teacher stress --profile wild --seeds 0,1,2,3,4,5` (60 s, no pushes): the random student in A
-# stays up on 6 of 6 seeds, the one at A's forward limit on 2 of 6 (the default profile: 0 of 2 each).
+# `rtl teacher stress --profile wild` (60 s, no pushes, seeds 0-7 and 1000-1003): the random student in A
+# stays up on 12 of 12 seeds, the one at A's forward limit on 3 of 12 (the default profile: 0 of 2 each).
 # In runtime learning on the wild course an earlier version (guards, coupled gains) made the
 # physics-prior student fall where the default profile did not: not a default.
 profile: wild
