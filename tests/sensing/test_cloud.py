@@ -146,3 +146,26 @@ def test_nan_points_are_dropped_and_counted():
     assert res.ok and len(res.points) == 1 and res.n_finite == 1
     assert "2 non-finite dropped" in res.reason
     assert np.isfinite(res.points).all()
+
+
+@pytest.mark.parametrize("roll, pitch, ok", [(0.3, 0.0, True), (0.0, -0.3, True), (0.4, 0.0, False),
+                                             (0.0, 0.5, False), (0.26, 0.26, False)])
+def test_clouds_from_a_tilted_base_are_rejected(roll: float, pitch: float, ok: bool) -> None:
+    """Beyond max_tilt (0.35 rad from the vertical, the default) a cloud is not fused: at such attitudes a
+    small attitude error makes false obstacles that the max-height map would keep."""
+    def rpy_to_quat(r: float, p: float, y: float) -> list[float]:          # ZYX Euler angles -> (w, x, y, z)
+        cr, sr, cp, sp, cy, sy = (math.cos(r / 2), math.sin(r / 2), math.cos(p / 2), math.sin(p / 2),
+                                  math.cos(y / 2), math.sin(y / 2))
+        return [cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
+                cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy]
+
+    from rtl_common.geometry import quat_to_rpy
+    np.testing.assert_allclose(quat_to_rpy(rpy_to_quat(0.1, -0.2, 0.3)), [0.1, -0.2, 0.3], atol=1e-9)
+    proc = CloudProcessor(load_cloud_config(), mount=(np.eye(3), np.zeros(3)))
+    pts = np.array([[1.0, 0.0, 0.0], [2.0, 0.5, 0.1]])
+    res = proc.process(pts, 1.0, 1.0, [0.0, 0.0, 0.3], rpy_to_quat(roll, pitch, 0.4))
+    assert res.ok is ok and (ok or res.status == "tilted"), res.reason
+    assert ok or ("tilted" in res.reason and proc.counts["tilted"] == 1)
+    # 0: no limit
+    free = CloudProcessor(load_cloud_config(overrides={"max_tilt": 0.0}), mount=(np.eye(3), np.zeros(3)))
+    assert free.process(pts, 1.0, 1.0, [0.0, 0.0, 0.3], rpy_to_quat(roll, pitch, 0.4)).ok

@@ -11,12 +11,16 @@ Pipeline (:meth:`CloudProcessor.process`):
 
 1. stamp check against ``now``: older than ``max_age_s`` -> ``stale``; newer than
    ``now + future_tolerance_s`` -> ``future`` (both rejected, nothing returned);
-2. drop non-finite points (counted); nothing left -> ``empty`` (or ``all_nan``);
-3. ``p_world = R_wb (R_bc p + t_bc) + p_wb``;
-4. region of interest, relative to the base position with world-aligned axes: horizontal range
+2. the base tilted by more than ``max_tilt`` (the angle between its z axis and the vertical, from the
+   estimated attitude) -> ``tilted``: at such attitudes (a push, a near fall) a small attitude error
+   puts far ground points above the obstacle clearance, and the map keeps a cell's highest point, so
+   one such cloud once walled in a waypoint for 50 s (``docs/safety.md``, "The map after a near fall");
+3. drop non-finite points (counted); nothing left -> ``empty`` (or ``all_nan``);
+4. ``p_world = R_wb (R_bc p + t_bc) + p_wb``;
+5. region of interest, relative to the base position with world-aligned axes: horizontal range
    in [``range_min``, ``range_max``], height ``z - z_base`` in [``z_min``, ``z_max``];
    nothing left -> ``empty_roi``;
-5. voxel grid of side ``voxel_size``: one point per occupied voxel, the mean of its points
+6. voxel grid of side ``voxel_size``: one point per occupied voxel, the mean of its points
    (``voxel_size`` 0 disables it).
 
 A rejected cloud returns ``ok = False`` with a ``status`` key and a one-line ``reason``; the map
@@ -52,6 +56,8 @@ class CloudConfig:
     z_max: float = spec(0.8, ge=-10.0, le=10.0, doc="ROI: max height relative to the base, m")
     voxel_size: float = spec(0.03, ge=0.0, le=1.0, doc="voxel side, m (0: no downsampling)")
     min_points: int = spec(1, ge=1, le=100000, doc="fewer valid points than this = empty cloud")
+    max_tilt: float = spec(0.35, ge=0.0, le=3.15,
+                           doc="reject clouds while the base is tilted more than this from the vertical, rad (0: no limit)")
 
     def validate(self) -> None:
         if self.range_min >= self.range_max:
@@ -79,7 +85,7 @@ class CloudResult:
     """Outcome of one cloud. ``points``: (M, 3) float32, world frame, m."""
 
     ok: bool
-    status: str          # ok | stale | future | empty | all_nan | empty_roi | bad_shape | bad_pose
+    status: str          # ok | stale | future | empty | all_nan | empty_roi | bad_shape | bad_pose | tilted
     reason: str
     stamp: float
     points: np.ndarray
@@ -141,6 +147,11 @@ class CloudProcessor:
         quat = np.asarray(base_quat_wxyz, dtype=float)
         if not (np.isfinite(pos).all() and np.isfinite(quat).all() and np.linalg.norm(quat) > 1e-6):
             return self._result("bad_pose", "cloud rejected: non-finite base pose", stamp, n_in=n_in)
+        r_wb = quat_to_matrix(quat)
+        tilt = math.acos(min(1.0, max(-1.0, float(r_wb[2, 2]))))
+        if c.max_tilt > 0.0 and tilt > c.max_tilt:
+            return self._result("tilted", f"cloud rejected: base tilted {tilt:.2f} rad > max_tilt {c.max_tilt}",
+                                stamp, n_in=n_in)
         finite = np.isfinite(pts).all(axis=1)
         n_finite = int(finite.sum())
         if n_finite < c.min_points:
@@ -148,7 +159,6 @@ class CloudProcessor:
             what = f"all {n_in} points non-finite" if n_in > 0 else "no points"
             return self._result(status, f"cloud rejected: {what}", stamp, n_in=n_in, n_finite=n_finite)
         p = pts[finite].astype(np.float64)
-        r_wb = quat_to_matrix(quat)
         r_wc = r_wb @ self.r_bc
         t_wc = r_wb @ self.t_bc + pos
         pw = p @ r_wc.T + t_wc

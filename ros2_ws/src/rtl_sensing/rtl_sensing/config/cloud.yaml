@@ -9,3 +9,5 @@ z_min: -0.8                 # m, min height relative to the base (the ground is 
 z_max: 0.8                  # m, max height relative to the base
 voxel_size: 0.03            # m, voxel grid side (0 = no downsampling); one mean point per voxel
 min_points: 1               # fewer valid points than this = empty cloud
+max_tilt: 0.35              # rad, reject clouds while the base is tilted more than this from the vertical
+                            # (a push, a near fall: a small attitude error then makes false obstacles); 0: no limit
