@@ -1324,9 +1324,7 @@ class Teacher:
                 self.observe(e, s, tick)
             return out
         except Exception as err:  # noqa: BLE001 - never an exception in the control path
-            self.counters["exception"] += 1
-            log.exception("HA-Teacher step failed: %s", err)
-            return self._standstill_action(e, s, tick, f"exception: {err!r}")
+            return self._failed(err, e, s, tick, "step")
 
     def on_trigger(self, e: np.ndarray, s: np.ndarray, tick: int, reason: str = "trigger") -> None:
         """Start a patch at this tick: centre ``e* = chi e(k)``, gain by the chain in the class docstring."""
@@ -1527,14 +1525,18 @@ class Teacher:
                     p.level = "best_uncertified:refreshed"
                     self.counters["uncertified_refreshed"] += 1
 
+    def _failed(self, err: Exception, e: np.ndarray, s: np.ndarray, tick: int, where: str) -> TeacherAction:
+        """An exception in the control path: counted, logged, and the stand-still action instead."""
+        self.counters["exception"] += 1
+        log.exception("HA-Teacher %s failed: %s", where, err)
+        return self._standstill_action(e, s, tick, f"exception: {err!r}")
+
     def _safe_standby(self, e: np.ndarray, s: np.ndarray, tick: int) -> TeacherAction:
         """The deferred standby candidate of :meth:`step` (never raises)."""
         try:
             return self._standby(e, s, tick)
         except Exception as err:  # noqa: BLE001 - never an exception in the control path
-            self.counters["exception"] += 1
-            log.exception("HA-Teacher standby failed: %s", err)
-            return self._standstill_action(e, s, tick, f"exception: {err!r}")
+            return self._failed(err, e, s, tick, "standby")
 
     def _standby(self, e: np.ndarray, s: np.ndarray, tick: int) -> TeacherAction:
         e_star = self.centre(e)
