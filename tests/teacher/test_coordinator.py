@@ -31,7 +31,7 @@ class Feed:
 
     def __init__(self, cfg: CoordinatorConfig | None = None, tcfg=TCFG) -> None:  # noqa: ANN001
         self.c = Coordinator(cfg or CoordinatorConfig(), tcfg)
-        self.sched = PatchSchedule(tcfg.teacher_sets(), tcfg.patch.tau, tcfg.early_handback, tcfg.probation)
+        self.sched = PatchSchedule.from_config(tcfg)
         self.tick = 0
 
     def __call__(self, e: np.ndarray, student=STUDENT, stamp: float | None = None,  # noqa: ANN001

@@ -75,19 +75,12 @@ def _coordinator(p: dict[str, Any], node: str) -> Any:  # noqa: ANN401 - a Teach
     return tcfg
 
 
-def schedule_of(tcfg: Any) -> dict[str, Any]:  # noqa: ANN401 - a TeacherConfig
-    """What decides when a patch starts and ends (``coordinator.PatchSchedule``'s inputs)."""
-    from dataclasses import asdict
-
-    sets = asdict(tcfg.sets)
-    return {"sets": {k: sets[k] for k in ("C", "c", "eta", "guard_C", "guard_c")}, "tau": tcfg.patch.tau,
-            "early_handback": asdict(tcfg.early_handback), "probation": asdict(tcfg.probation)}
-
-
 def _same_schedule(teachers: dict[str, Any], coordinators: dict[str, Any]) -> None:
+    from rtl_locomotion.coordinator import PatchSchedule
+
     for t_name, t_cfg in teachers.items():
         for c_name, c_cfg in coordinators.items():
-            a, b = schedule_of(t_cfg), schedule_of(c_cfg)
+            a, b = PatchSchedule.inputs(t_cfg), PatchSchedule.inputs(c_cfg)
             diff = [k for k in a if a[k] != b[k]]
             if diff:
                 raise ConfigError(f"nodes '{t_name}' and '{c_name}'", ", ".join(diff),

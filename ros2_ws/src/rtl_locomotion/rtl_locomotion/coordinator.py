@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import math
 from collections import Counter
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Callable
 
@@ -93,6 +93,19 @@ class PatchSchedule:
         self.early = early or EarlyHandbackConfig()
         self.probation = probation or ProbationConfig()
         self.reset()
+
+    @classmethod
+    def from_config(cls, tcfg: TeacherConfig) -> "PatchSchedule":
+        """The schedule of a teacher profile (the teacher and the coordinator each build theirs so)."""
+        return cls(tcfg.teacher_sets(), tcfg.patch.tau, tcfg.early_handback, tcfg.probation)
+
+    @staticmethod
+    def inputs(tcfg: TeacherConfig) -> dict[str, object]:
+        """What of a teacher profile decides when patches start and end: two profiles with equal inputs
+        give the same schedule on the same ``e`` stream."""
+        sets = asdict(tcfg.sets)
+        return {"sets": {k: sets[k] for k in ("C", "c", "eta", "guard_C", "guard_c")}, "tau": tcfg.patch.tau,
+                "early_handback": asdict(tcfg.early_handback), "probation": asdict(tcfg.probation)}
 
     def reset(self) -> None:
         self.active = False
@@ -232,8 +245,7 @@ class Coordinator:
         self.cfg = cfg or CoordinatorConfig()
         self.teacher_cfg = teacher_cfg or load_teacher_config()
         self.sets = self.teacher_cfg.teacher_sets()
-        self.schedule = PatchSchedule(self.sets, self.teacher_cfg.patch.tau, self.teacher_cfg.early_handback,
-                                      self.teacher_cfg.probation)
+        self.schedule = PatchSchedule.from_config(self.teacher_cfg)
         self.P = np.array(self.cfg.P, dtype=float)
         self.counters: Counter[str] = Counter()
         self._last_student: np.ndarray | None = None

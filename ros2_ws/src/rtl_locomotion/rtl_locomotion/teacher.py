@@ -1228,7 +1228,7 @@ class Teacher:
         self.model = self.cfg.teacher_model()
         self.sets = self.cfg.teacher_sets()
         self.tau = int(self.cfg.patch.tau)
-        self.schedule = PatchSchedule(self.sets, self.tau, self.cfg.early_handback, self.cfg.probation)
+        self.schedule = PatchSchedule.from_config(self.cfg)
         self.counters: Counter[str] = Counter()
         self.first_action_ages: list[int] = []
         self.first_actions: list[tuple[int, bool, str]] = []     # (gain age, certified, level) per patch
