@@ -24,7 +24,8 @@ def test_random_student_does_not_bring_the_robot_down(tmp_path: Path) -> None:
     student = node(prof, "student")
     student["module"] = "rtl_locomotion.scripted_student_node"
     student["params"] = {"kind": "random", "seed": 0}
-    node(prof, "teacher")["params"] = {"config": "wild"}
+    # the inline worker without wall-clock budgets: the teacher decides the same whatever the load
+    node(prof, "teacher")["params"] = {"config": "wild", "overrides": "{worker: {mode: inline}, solver: {wall_clock_budgets: false}}"}
     node(prof, "coordinator")["params"]["teacher_config"] = "wild"
     run = launch(tmp_path, prof, timeout_s=900.0)
     assert run.rc == 0, run.tail()
