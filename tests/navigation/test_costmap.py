@@ -95,6 +95,34 @@ def test_unknown_cells_optimistic_pessimistic_blocked():
     assert d[("pessimistic", 0.0)] == (False, math.inf)                            # unknown = wall
 
 
+def test_navigator_rebuilds_when_what_the_build_reads_changes():
+    """The navigator's cost-map cache: an unknown cell turning free matters only where unknown cells
+    are slowed down; a new obstacle or goal always does."""
+    from rtl_navigation.nav_config import load_navigation_config
+    from rtl_navigation.navigator import Navigator
+
+    known = np.ones((NY, NX), bool)
+    known[_cells(2.0, 3.0, -2.0, 2.0)] = False
+    more_known = known.copy()
+    more_known[_cells(2.0, 2.5, -2.0, 2.0)] = True            # half the unknown band seen free
+    wall = np.zeros((NY, NX), bool)
+    wall[_cells(4.0, 4.2, -1.0, 1.0)] = True
+    for mode, speed, rebuilds in (("optimistic", 0.25, False), ("pessimistic", 0.25, True),
+                                  ("pessimistic", 0.0, True)):
+        cfg = load_navigation_config()
+        cfg.costmap.unknown_mode, cfg.costmap.unknown_speed = mode, speed
+        nav = Navigator(cfg)
+        first = nav.costmap_for(lambda: _grid(known=known), (5.0, 0.0), ("a",))
+        assert nav.costmap_for(lambda: _grid(known=known), (5.0, 0.0), ("a",)) is first   # same key
+        second = nav.costmap_for(lambda: _grid(known=more_known), (5.0, 0.0), ("b",))
+        assert nav.costmap_builds == 1 + rebuilds, mode
+        direct = CostMapBuilder(cfg.costmap).build(_grid(known=more_known), (5.0, 0.0))
+        assert np.array_equal(second.cost, direct.cost)      # cached or not, the map of this grid
+        nav.costmap_for(lambda: _grid(wall, more_known), (5.0, 0.0), ("c",))
+        nav.costmap_for(lambda: _grid(wall, more_known), (5.0, 1.0), ("d",))
+        assert nav.costmap_builds == 3 + rebuilds, mode
+
+
 def test_costmap_grid_for_publishing():
     mask = np.zeros((NY, NX), bool)
     mask[_cells(2.5, 2.7, -1.0, 1.0)] = True

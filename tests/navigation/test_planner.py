@@ -243,6 +243,13 @@ def test_navigator_with_its_own_map_and_clouds():
     assert step.status == "ok" and step.plan.vx > 0
     assert step.costmap.is_blocked(np.array([1.5]), np.array([0.4]))[0]
     assert nav.step(1.2, (0.08, 0.0, 0.0)).status == "ok" and nav.costmap_builds == 1   # same map: cached
-    nav.add_cloud(ground, 1.3, 1.3)
-    nav.step(1.4, (0.16, 0.0, 0.0))
+    nav.add_cloud(ground, 1.3, 1.3)                     # a new cloud, no new obstacle: no Fast Marching
+    again = nav.step(1.4, (0.16, 0.0, 0.0))
+    assert nav.costmap_builds == 1 and again.costmap.stamp == 1.3
+    assert np.array_equal(again.costmap.cost, step.costmap.cost)
+    rock2 = rock + [0.8, -0.8, 0.0]
+    nav.add_cloud(np.vstack([ground, rock2]), 1.5, 1.5)  # a new obstacle: rebuilt, and it is in the map
+    third = nav.step(1.6, (0.24, 0.0, 0.0))
     assert nav.costmap_builds == 2
+    assert third.costmap.is_blocked(np.array([2.3]), np.array([-0.4]))[0]
+    assert not step.costmap.is_blocked(np.array([2.3]), np.array([-0.4]))[0]

@@ -92,3 +92,17 @@ def test_validation_reorders_by_name() -> None:
     assert cmd.q[JOINT_NAMES.index(names[0])] == 0.0 and cmd.q[JOINT_NAMES.index(names[11])] == pytest.approx(1.1)
     dup, why = validate_command([JOINT_NAMES[0]] * 12, q, q, q, q, q, LIMITS, MotorConfig())
     assert dup is None and "duplicate" in why
+
+
+def test_validation_names_and_copies() -> None:
+    q = np.full(12, 0.5)
+    zeros = np.zeros(12)
+    other = ["FR_knee_joint"] + list(JOINT_NAMES)[1:]
+    bad, why = validate_command(other, q, zeros, zeros, zeros, zeros, LIMITS, MotorConfig())
+    assert bad is None and "unknown joint name 'FR_knee_joint'" in why
+    short, why = validate_command(list(JOINT_NAMES)[:11], q, zeros, zeros, zeros, zeros, LIMITS, MotorConfig())
+    assert short is None and "expected 12 joint names" in why
+    cmd, why = validate_command(list(JOINT_NAMES), q, zeros, zeros, zeros, zeros, LIMITS, MotorConfig())
+    assert cmd is not None, why
+    q[0] = 2.0                              # the caller's array changes after the command was accepted
+    assert cmd.q[0] == 0.5

@@ -118,15 +118,23 @@ class CostMapBuilder:
     def __init__(self, cfg: CostMapConfig | None = None) -> None:
         self.cfg = cfg if cfg is not None else CostMapConfig()
 
-    def build(self, grid: OccupancyGridData, goal_xy: tuple[float, float]) -> CostMapResult:
+    def inputs(self, grid: OccupancyGridData) -> tuple[np.ndarray, np.ndarray | None]:
+        """What :meth:`build` reads of ``grid``'s cells: the blocked mask, and the unknown mask where
+        unknown cells are slowed down (``pessimistic``; None when they count as free). Two grids with
+        equal inputs, resolution and origin give the same cost map for the same goal."""
         c = self.cfg
         data = np.asarray(grid.data)
-        res = float(grid.resolution)
-        ny, nx = data.shape
-        occupied = data >= OCCUPIED
         unknown = data == UNKNOWN
         pessimistic = c.unknown_mode == "pessimistic"
-        blocked = occupied | (unknown & pessimistic & (c.unknown_speed <= 0.0))
+        blocked = (data >= OCCUPIED) | (unknown & pessimistic & (c.unknown_speed <= 0.0))
+        slowed = pessimistic and 0.0 < c.unknown_speed < 1.0
+        return blocked, (unknown if slowed else None)
+
+    def build(self, grid: OccupancyGridData, goal_xy: tuple[float, float]) -> CostMapResult:
+        c = self.cfg
+        res = float(grid.resolution)
+        blocked, unknown = self.inputs(grid)
+        ny, nx = blocked.shape
         goal_req = (float(goal_xy[0]), float(goal_xy[1]))
         gx, gy = goal_req
         status, reason = "ok", f"goal ({gx:.2f}, {gy:.2f})"
@@ -167,7 +175,7 @@ class CostMapBuilder:
             phi = np.hypot(xs[None, :] - gx, ys[:, None] - gy) - max(c.goal_radius, 0.75 * res)
             phi = np.ma.MaskedArray(phi, blocked)
             try:
-                if pessimistic and 0.0 < c.unknown_speed < 1.0 and (unknown & ~blocked).any():
+                if unknown is not None and (unknown & ~blocked).any():
                     speed = np.where(unknown, c.unknown_speed, 1.0)
                     dist = skfmm.travel_time(phi, speed, dx=res)
                 else:

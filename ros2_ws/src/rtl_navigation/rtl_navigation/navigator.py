@@ -7,7 +7,7 @@ with the estimated pose. Every outcome carries a ``status`` and a one-line ``rea
 Decisions per step, in order:
 
 1. waypoints: advance if within reach; all reached -> ``done``: vx = 0, wz ramps to 0;
-2. cost map to the current waypoint (rebuilt only when the map or the goal changed); goal in an
+2. cost map to the current waypoint (rebuilt only when the obstacles or the goal changed); goal in an
    obstacle -> snapped (``goal_snapped``, logged) or ``unreachable``;
 3. robot not connected to the goal -> ``unreachable``: stop and report (or skip the waypoint
    after ``waypoints.skip_unreachable_after_s``, if set);
@@ -17,7 +17,7 @@ Decisions per step, in order:
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Callable
 
 import numpy as np
@@ -46,6 +46,7 @@ class Navigator:
         self.planner = SplinePlanner(self.cfg.planner)
         self.waypoints = WaypointManager(self.cfg.waypoints)
         self._cache_key: tuple | None = None
+        self._cache_inputs: tuple | None = None       # (geometry, blocked, unknown) of the last build
         self._costmap: CostMapResult | None = None
         self.costmap_builds = 0
         self.last_cloud: float | None = None      # stamp of the newest fused cloud (s)
@@ -67,11 +68,26 @@ class Navigator:
 
     def costmap_for(self, grid_fn: Callable[[], OccupancyGridData], goal: tuple[float, float],
                     key: tuple) -> CostMapResult:
-        """The cost map for ``key``; rebuilt (from ``grid_fn()``) only when the key changes."""
-        if self._cache_key != key or self._costmap is None:
-            self._costmap = self.builder.build(grid_fn(), goal)
-            self._cache_key = key
+        """The cost map to ``goal``. ``key`` names the grid's version: an unchanged key reuses the
+        last cost map at once; a new one reads ``grid_fn()`` and rebuilds (Fast Marching) only if
+        what the build reads of it (:meth:`CostMapBuilder.inputs`: obstacles, and unknown cells when
+        they are slowed down), its geometry or the goal changed. A new cloud that shows no new
+        obstacle (the usual case, once an area is mapped) costs a comparison, not a rebuild."""
+        if self._cache_key == key and self._costmap is not None:
+            return self._costmap
+        grid = grid_fn()
+        blocked, unknown = self.builder.inputs(grid)
+        geometry = (float(grid.resolution), tuple(grid.origin), goal)
+        last = self._cache_inputs
+        if (self._costmap is None or last is None or last[0] != geometry or not np.array_equal(last[1], blocked)
+                or (last[2] is None) != (unknown is None)
+                or (unknown is not None and not np.array_equal(last[2], unknown))):
+            self._costmap = self.builder.build(grid, goal)
+            self._cache_inputs = (geometry, blocked, unknown)
             self.costmap_builds += 1
+        elif self._costmap.stamp != grid.stamp:
+            self._costmap = replace(self._costmap, stamp=grid.stamp)
+        self._cache_key = key
         return self._costmap
 
     def step(self, stamp: float, pose: tuple[float, float, float],

@@ -69,45 +69,51 @@ def validate_command(names: list[str], q: list[float], dq: list[float], kp: list
     n = len(limits.names)
     if len(names) != n:
         return None, f"expected {n} joint names, got {len(names)}"
-    if len(set(names)) != n:
-        return None, "duplicate joint names"
-    index = {name: i for i, name in enumerate(limits.names)}
-    unknown = [name for name in names if name not in index]
-    if unknown:
-        return None, f"unknown joint name '{unknown[0]}'"
+    if list(names) == list(limits.names):
+        order = None                               # already in joint order (the usual case)
+    else:
+        if len(set(names)) != n:
+            return None, "duplicate joint names"
+        index = {name: i for i, name in enumerate(limits.names)}
+        unknown = [name for name in names if name not in index]
+        if unknown:
+            return None, f"unknown joint name '{unknown[0]}'"
+        order = np.array([index[name] for name in names])
     fields = {"q": q, "dq": dq, "kp": kp, "kd": kd, "tau_ff": tau_ff}
     arrays: dict[str, np.ndarray] = {}
-    order = np.array([index[name] for name in names])
     for key, values in fields.items():
         if len(values) != n:
             return None, f"'{key}' has {len(values)} values, expected {n}"
-        arr = np.asarray(values, dtype=float)
-        if not np.all(np.isfinite(arr)):
+        arr = np.array(values, dtype=float)       # a copy: the command must not change with its source
+        if not np.isfinite(arr).all():
             bad = names[int(np.flatnonzero(~np.isfinite(arr))[0])]
             return None, f"non-finite '{key}' for {bad}"
-        out = np.empty(n)
-        out[order] = arr
-        arrays[key] = out
-    checks = (
-        ("kp", (arrays["kp"] < 0) | (arrays["kp"] > cfg.max_kp), f"outside [0, {cfg.max_kp}]"),
-        ("kd", (arrays["kd"] < 0) | (arrays["kd"] > cfg.max_kd), f"outside [0, {cfg.max_kd}]"),
-        ("q", (arrays["q"] < limits.q_min - cfg.position_tolerance)
-         | (arrays["q"] > limits.q_max + cfg.position_tolerance), "outside the joint range"),
-        ("dq", np.abs(arrays["dq"]) > limits.speed, "above the joint speed limit"),
-        ("tau_ff", np.abs(arrays["tau_ff"]) > limits.torque, "above the torque limit"),
+        if order is not None:
+            out = np.empty(n)
+            out[order] = arr
+            arr = out
+        arrays[key] = arr
+    tol = cfg.position_tolerance
+    checks = (   # (field, its out-of-range mask, the rule) -- masks built one at a time, rules only on failure
+        ("kp", lambda a: (a < 0) | (a > cfg.max_kp), lambda: f"outside [0, {cfg.max_kp}]"),
+        ("kd", lambda a: (a < 0) | (a > cfg.max_kd), lambda: f"outside [0, {cfg.max_kd}]"),
+        ("q", lambda a: (a < limits.q_min - tol) | (a > limits.q_max + tol), lambda: "outside the joint range"),
+        ("dq", lambda a: np.abs(a) > limits.speed, lambda: "above the joint speed limit"),
+        ("tau_ff", lambda a: np.abs(a) > limits.torque, lambda: "above the torque limit"),
     )
-    for key, bad, rule in checks:
-        if np.any(bad):
+    for key, out_of_range, rule in checks:
+        bad = out_of_range(arrays[key])
+        if bad.any():
             j = int(np.flatnonzero(bad)[0])
-            return None, f"'{key}' of {limits.names[j]} = {arrays[key][j]:.4g} {rule}"
+            return None, f"'{key}' of {limits.names[j]} = {arrays[key][j]:.4g} {rule()}"
     return MotorCommand(stamp=stamp, **arrays), ""
 
 
 def clamp_torque(tau: np.ndarray, dq: np.ndarray, limits: MotorLimits) -> np.ndarray:
     """Clamp desired torques (N m) to the speed-derated limits at joint speeds ``dq`` (rad/s)."""
     # np.minimum / np.maximum instead of np.clip: the same values, a fraction of the call overhead
-    # (this runs every physics step)
-    derate = np.minimum(np.maximum(1.0 - np.abs(dq) / limits.speed, 0.0), 1.0)
+    # (this runs every physics step); 1 - |dq| / speed <= 1 needs no upper clip
+    derate = np.maximum(1.0 - np.abs(dq) / limits.speed, 0.0)
     lim = np.where(tau * dq > 0.0, limits.torque * derate, limits.torque)
     return np.minimum(np.maximum(tau, -lim), lim)
 

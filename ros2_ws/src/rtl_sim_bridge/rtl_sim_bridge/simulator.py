@@ -77,8 +77,9 @@ class Simulator:
         self._vadr = _as_index([m.jnt_dofadr[j] for j in jids])
         self._act = _as_index([m.actuator(name).id for name in JOINT_NAMES])
         self._base = m.body("base").id
-        self._acc_adr = slice(m.sensor("imu_acc").adr[0], m.sensor("imu_acc").adr[0] + 3)
-        self._gyro_adr = slice(m.sensor("imu_gyro").adr[0], m.sensor("imu_gyro").adr[0] + 3)
+        acc, gyro, quat = (int(m.sensor(name).adr[0]) for name in ("imu_acc", "imu_gyro", "imu_quat"))
+        self._imu_adr = _as_index([*range(acc, acc + 3), *range(gyro, gyro + 3)])   # [acc, gyro], summed per step
+        self._quat_adr = slice(quat, quat + 4)
         self._foot_geoms = np.array([m.geom(name).id for name in FOOT_GEOMS])
         self._robot_bodies = self._subtree(self._base)
         obstacle_names = {o.name for o in self.world.obstacles}
@@ -167,8 +168,7 @@ class Simulator:
                 d.xfrc_applied[self._base, :3] = self._push_force(d.time)
             mujoco.mj_step(m, d)
             self.physics_steps += 1
-            self._imu_sum[:3] += d.sensordata[self._acc_adr]
-            self._imu_sum[3:] += d.sensordata[self._gyro_adr]
+            self._imu_sum += d.sensordata[self._imu_adr]
             self._imu_n += 1
 
     def _push_force(self, t: float) -> np.ndarray:
@@ -205,12 +205,12 @@ class Simulator:
         if self._imu_n:
             mean = self._imu_sum / self._imu_n
         else:
-            mean = np.concatenate((d.sensordata[self._acc_adr], d.sensordata[self._gyro_adr]))
+            mean = d.sensordata[self._imu_adr].copy()
         self._imu_sum[:] = 0.0
         self._imu_n = 0
         gyro = mean[3:] + self._gyro_bias + rng.normal(0.0, n.gyro_noise_std, 3)
         acc = mean[:3] + self._acc_bias + rng.normal(0.0, n.acc_noise_std, 3)
-        quat = d.sensor("imu_quat").data.copy()
+        quat = d.sensordata[self._quat_adr].copy()
         if n.orientation_noise_std > 0:
             dq = np.concatenate(([1.0], 0.5 * rng.normal(0.0, n.orientation_noise_std, 3)))
             res = np.empty(4)
