@@ -1,29 +1,34 @@
-"""Issue 5's bad student over DDS: the random student in A for 60 s on the wild course, the teacher on.
+"""Issue 5's bad students over DDS: the random student in A, and the one at A's forward limit, for 60 s
+each on the wild course, the teacher on.
 
-The real launch (runtime graph, wild world without its push schedule, lockstep), the scripted random
-student in place of the HP-Student, the teacher and the coordinator on the `wild` profile (attitude
-rows, rate guards, decoupled gains, probation). With the default profile this student brings the robot
-down within 25 s (`docs/teacher.md`, eighth integration; `rtl teacher stress` measures both).
+The real launch (runtime graph, wild world without its push schedule, lockstep), a scripted student in
+place of the HP-Student, the teacher and the coordinator on the `wild` profile (attitude rows, rate
+guards, decoupled gains, probation, student authority). With the default profile the random student
+brings the robot down at 23.4 s here, and in the fast loop `max_vx` falls within 16 s on seeds 0 and 1
+(`docs/teacher.md`, eighth and ninth integrations; `rtl teacher stress` measures them).
 """
 from __future__ import annotations
 
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from fault_runs import assert_common, base_profile, launch, node, read_run, world_with_pushes
 
 SECONDS = 60.0
+STUDENT_REASONS = ("student", "student_limited")
 
 
-def test_random_student_does_not_bring_the_robot_down(tmp_path: Path) -> None:
+@pytest.mark.parametrize("kind", ["random", "max_vx"])
+def test_bad_student_does_not_bring_the_robot_down(tmp_path: Path, kind: str) -> None:
     prof = base_profile()
     prof["world"] = world_with_pushes(tmp_path, [])      # the student is the only disturbance
     prof["duration_s"] = SECONDS
     prof["stop_when_done"] = False
     student = node(prof, "student")
     student["module"] = "rtl_locomotion.scripted_student_node"
-    student["params"] = {"kind": "random", "seed": 0}
+    student["params"] = {"kind": kind, "seed": 0}
     # the inline worker without wall-clock budgets: the teacher decides the same whatever the load
     node(prof, "teacher")["params"] = {"config": "wild", "overrides": "{worker: {mode: inline}, solver: {wall_clock_budgets: false}}"}
     node(prof, "coordinator")["params"]["teacher_config"] = "wild"
@@ -33,11 +38,12 @@ def test_random_student_does_not_bring_the_robot_down(tmp_path: Path) -> None:
     assert_common(run, rb, 0.0, ("trigger",))            # no fall, no gap, every action finite and in A
     armed = rb.status_t >= rb.armed_at
     reasons = [r for r, a in zip(rb.reasons, armed) if a]
-    student_ticks = sum(r == "student" for r in reasons)
-    # the student did act (and so did its random actions reach the robot), the teacher took over
-    # again and again, and kept it on probation
+    student_ticks = sum(r in STUDENT_REASONS for r in reasons)
+    # the student did act (and so did its actions reach the robot), the teacher took over again and
+    # again, kept it on probation, and held its quick re-triggers to a reduced authority
     assert student_ticks >= 20, student_ticks
     assert sum("trigger" in r for r in reasons) >= 10
     assert sum(r == "probation" for r in reasons) >= 5
-    on_student = np.array([r == "student" for r in rb.reasons]) & armed
-    assert np.abs(rb.applied[on_student]).max() > 5.0     # random in A: large actions did get through
+    assert sum(r.endswith("student_limited") for r in reasons) >= 5
+    on_student = np.array([r in STUDENT_REASONS for r in rb.reasons]) & armed
+    assert np.abs(rb.applied[on_student]).max() > 5.0     # large actions did get through at full authority

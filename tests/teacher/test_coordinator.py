@@ -159,6 +159,74 @@ def test_probation_option_keeps_teaching_after_quick_retriggers() -> None:
     assert not load_teacher_config("default").probation.enabled
 
 
+def test_student_authority_option_cuts_after_quick_retriggers_and_grows_back() -> None:
+    """Each quick re-trigger (within probation.quick_ticks of a hand-back; probation itself off) multiplies
+    the student's authority by cut, down to min_fraction; on student ticks its action is clipped to that
+    fraction of A's bounds (reason student_limited) and the authority grows back to 1 over recovery_s of
+    student ticks. The teacher's actions are never limited."""
+    tcfg = load_teacher_config("default", {"patch": {"chi": 0.15, "alpha": 0.5, "tau": TAU, "epsilon": 3.0,
+                                                     "theta": 0.85},
+                                           "probation": {"quick_ticks": 3},
+                                           "student_authority": {"enabled": True, "cut": 0.5,
+                                                                 "min_fraction": 0.25, "recovery_s": 0.1}})
+    f = Feed(tcfg=tcfg)
+    lim = f.c.sets.action_limits()
+    assert np.all(np.isfinite(lim))
+    big = 0.9 * lim
+    regain = 4.0 ** (0.02 / 0.1)                 # (1 / min_fraction) ** (period / recovery_s)
+
+    def handed_back(quiet: int) -> co.Decision:
+        """``quiet`` student ticks in L, a trigger, the window (the teacher's action), then the hand-back."""
+        for _ in range(quiet):
+            f(IN_L, student=big)
+        d = f(MARGIN, student=big)
+        assert d.new_patch and d.reason == co.R_TRIGGER
+        while d.mode == "teacher" or d.new_patch:
+            np.testing.assert_array_equal(d.applied, TEACHER)        # the teacher is never limited
+            d = f(IN_L, student=big)
+        return d
+
+    d = f(IN_L, student=big)
+    assert d.reason == co.R_STUDENT and d.authority == 1.0
+    np.testing.assert_array_equal(d.applied, big)
+    d = handed_back(0)                           # the first trigger: no hand-back before it, not quick
+    assert d.reason == co.R_HANDBACK and d.authority == 1.0
+    np.testing.assert_array_equal(d.applied, big)
+    d = handed_back(0)                           # 1 tick after a hand-back: quick, authority halves
+    assert d.reason == f"{co.R_HANDBACK}+{co.R_LIMITED}" and d.authority == pytest.approx(0.5)
+    np.testing.assert_allclose(d.applied, 0.5 * lim)
+    fractions = [0.5 * regain, 0.5 * regain ** 2]
+    for frac in fractions:                       # it grows back tick by tick
+        d = f(IN_L, student=big)
+        assert d.reason == co.R_LIMITED and d.authority == pytest.approx(frac)
+        np.testing.assert_allclose(d.applied, frac * lim)
+    d = f(IN_L, student=big)                     # 0.5 * regain**3 > 1: full authority again
+    assert d.reason == co.R_STUDENT and d.authority == 1.0 < 0.5 * regain ** 3
+    np.testing.assert_array_equal(d.applied, big)
+    small = 0.1 * lim
+    d = handed_back(0)                           # 4 ticks after the last hand-back: not quick
+    assert d.authority == 1.0
+    for _ in range(3):                           # quick re-triggers: 0.5, 0.33 (0.5 x regain x 0.5), the floor
+        d = handed_back(0)
+    assert d.authority == pytest.approx(0.25)
+    np.testing.assert_allclose(d.applied, 0.25 * lim)
+    d = f(IN_L, student=small)                   # within the authority: applied as it is
+    assert d.reason == co.R_STUDENT
+    np.testing.assert_array_equal(d.applied, small)
+    assert d.counters["authority_cuts"] == 4 and d.counters[co.R_LIMITED] == 6
+    # off by default: the same quick re-trigger leaves the student's action as it is
+    g = Feed()
+    g(IN_L, student=big)
+    for _ in range(2):
+        d = g(MARGIN, student=big)
+        while d.mode == "teacher" or d.new_patch:
+            d = g(IN_L, student=big)
+        np.testing.assert_array_equal(d.applied, big)
+    assert "authority_cuts" not in d.counters
+    assert not load_teacher_config("default").student_authority.enabled
+    assert load_teacher_config("wild").student_authority.enabled
+
+
 def test_early_handback_option() -> None:
     tcfg = load_teacher_config("default", {"patch": {"chi": 0.15, "alpha": 0.5, "tau": 20, "epsilon": 3.0,
                                                      "theta": 0.85},

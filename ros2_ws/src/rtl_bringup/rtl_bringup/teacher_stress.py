@@ -6,7 +6,8 @@ Issue 5's robot-level criterion, measured the way anyone can rerun it: a scripte
 coordinator on, for a fixed sim time per world seed. Per run it reports whether the robot fell, the
 teacher's share of the ticks and the certified share of those, the patches, the ticks on which ``e`` was
 outside S other than a patch's first tick (the criterion allows only that one), and the largest roll,
-pitch and roll/pitch rate. Exit code 0 when no run fell and no run left S late, 1 otherwise, 2 on bad
+pitch and roll/pitch rate (``--json`` adds the student's ticks clipped to a reduced authority and the
+lowest authority, ``student_authority`` in the ``wild`` profile). Exit code 0 when no run fell and no run left S late, 1 otherwise, 2 on bad
 usage. The same objects as the node graph (the fast loop's equivalence test checks that), so a run
 here is what the graph would do with the same seed, in lockstep.
 
@@ -83,6 +84,8 @@ class StressResult:
     max_pitch: float                      # rad
     max_rp_rate: float                    # max |wx|, |wy|, rad/s
     wall_s: float
+    limited_ticks: int = 0                # student ticks clipped to a reduced authority (student_authority)
+    min_authority: float = 1.0            # the lowest authority the student was held to
 
     @property
     def passed(self) -> bool:
@@ -111,6 +114,7 @@ def stress_run(student: str, seed: int, opts: StressOptions) -> StressResult:
                     None if student == "none" else _Scripted(student, seed))
     sets = loop.coordinator.sets if loop.coordinator is not None else None
     late = [0]
+    authority = [1.0]
     peak = np.zeros(3)                    # |roll|, |pitch|, max(|wx|, |wy|)
     rows: list[list[Any]] = []
 
@@ -118,6 +122,8 @@ def stress_run(student: str, seed: int, opts: StressOptions) -> StressResult:
         e = rec.e
         peak[:] = np.maximum(peak, (abs(e[1]), abs(e[2]), max(abs(e[7]), abs(e[8]))))
         d = rec.decision
+        if d is not None:
+            authority[0] = min(authority[0], d.authority)
         if sets is not None and sets.region(e) == REGION_OUTSIDE and not (d is not None and d.new_patch):
             late[0] += 1
         if opts.trace_dir:
@@ -146,7 +152,9 @@ def stress_run(student: str, seed: int, opts: StressOptions) -> StressResult:
         waypoints=f"{res.waypoints_reached}/{res.waypoints_total}", teacher_share=round(res.teacher_share, 4),
         certified_share=round(res.certified_ticks / res.teacher_ticks, 4) if res.teacher_ticks else 0.0,
         patches=res.patches, outside_S_late=late[0], max_roll=round(float(peak[0]), 3),
-        max_pitch=round(float(peak[1]), 3), max_rp_rate=round(float(peak[2]), 2), wall_s=round(wall, 1))
+        max_pitch=round(float(peak[1]), 3), max_rp_rate=round(float(peak[2]), 2), wall_s=round(wall, 1),
+        limited_ticks=int(loop.coordinator.counters.get("student_limited", 0)) if loop.coordinator else 0,
+        min_authority=round(authority[0], 4))
 
 
 def format_row(r: StressResult) -> str:

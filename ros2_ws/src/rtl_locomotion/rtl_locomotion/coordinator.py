@@ -9,6 +9,9 @@
   ``e`` out of L again within a few ticks of a hand-back gets the robot back only after 1, 2, 4 ...
   more windows, each a new patch. The teacher runs its own copy on the same ``e`` stream, so both
   sides agree on when a patch starts without talking to each other.
+* :class:`StudentAuthority` (``student_authority``, off by default; on in the ``wild`` profile): each
+  quick re-trigger halves the student's action box (down to a floor), which grows back over the
+  student's later ticks; a student action beyond it is clipped (reason ``student_limited``).
 * :class:`Coordinator` adds the student checks (missing for more than ``hold_missing_ticks``, stale,
   non-finite, outside A: the teacher's action is applied instead; after ticks without a state estimate,
   ``state_gap``, the teacher acts on the first tick back) and writes a :class:`Decision`
@@ -29,8 +32,9 @@ import numpy as np
 
 from rtl_common.config import load_yaml, spec
 from rtl_locomotion.teacher_model import (ACTION_DIM, REGION_INVALID, REGION_L, REGION_OUTSIDE,
-                                          STATE_DIM, EarlyHandbackConfig, ProbationConfig, TeacherAction,
-                                          TeacherConfig, TeacherSets, load_teacher_config)
+                                          STATE_DIM, EarlyHandbackConfig, ProbationConfig,
+                                          StudentAuthorityConfig, TeacherAction, TeacherConfig, TeacherSets,
+                                          load_teacher_config)
 
 CONFIG = Path(__file__).with_name("config") / "coordinator.yaml"
 
@@ -57,6 +61,7 @@ R_MISSING = "student_missing"
 R_STALE = "student_stale"
 R_NONFINITE = "student_nonfinite"
 R_OUTSIDE_A = "student_outside_A"
+R_LIMITED = "student_limited"                 # the student's action clipped to its reduced authority
 R_TRIGGER = "trigger_entered_margin"          # e(k-1) in L, e(k) in S \ L (paper)
 R_TRIGGER_OUTSIDE = "trigger_outside_S"       # e(k) outside S
 R_TRIGGER_NO_PREV = "trigger_margin_no_prev"  # e(k) in S \ L with no usable e(k-1) (start-up)
@@ -115,11 +120,13 @@ class PatchSchedule:
         self.last_handback: int | None = None
         self.probation_level = 0      # windows owed after the latest quick re-trigger (0: none)
         self.extra_windows = 0        # of those, still to come
+        self.quick_trigger = False    # the latest patch from student mode came within quick_ticks of a hand-back
 
     def _on_student_trigger(self, tick: int) -> None:
         """A patch starts from student mode: quick after the last hand-back -> probation (doubling)."""
         pr = self.probation
-        quick = pr.enabled and self.last_handback is not None and tick - self.last_handback <= pr.quick_ticks
+        self.quick_trigger = self.last_handback is not None and tick - self.last_handback <= pr.quick_ticks
+        quick = pr.enabled and self.quick_trigger
         self.probation_level = min(max(1, 2 * self.probation_level), pr.max_windows) if quick else 0
         self.extra_windows = self.probation_level
 
@@ -159,6 +166,33 @@ class PatchSchedule:
         if region == REGION_OUTSIDE:
             return self._begin(tick, R_TRIGGER_OUTSIDE, region)
         return self._begin(tick, R_TRIGGER if prev == REGION_L else R_TRIGGER_NO_PREV, region)
+
+
+class StudentAuthority:
+    """The fraction of A's per-component bounds the student may use (see :class:`StudentAuthorityConfig`)."""
+
+    def __init__(self, cfg: StudentAuthorityConfig, sets: TeacherSets, period_s: float) -> None:
+        self.cfg = cfg
+        self.bounds = sets.action_limits()            # elementwise bounds of A (inf: unconstrained)
+        # per student tick: from min_fraction back to 1 in recovery_s
+        self.regain = (1.0 / cfg.min_fraction) ** (period_s / cfg.recovery_s)
+        self.reset()
+
+    def reset(self) -> None:
+        self.fraction = 1.0
+
+    def on_quick_trigger(self) -> None:
+        if self.cfg.enabled:
+            self.fraction = max(self.cfg.min_fraction, self.fraction * self.cfg.cut)
+
+    def apply(self, a: np.ndarray) -> tuple[np.ndarray, bool]:
+        """The student's action within its authority (and whether it was clipped); one student tick."""
+        if not self.cfg.enabled:
+            return a, False
+        lim = self.bounds * self.fraction
+        out = np.minimum(np.maximum(a, -lim), lim)
+        self.fraction = min(1.0, self.fraction * self.regain)
+        return out, bool(np.any(out != a))
 
 
 # --------------------------------------------------------------------------------------------
@@ -211,6 +245,7 @@ class Decision:
     certified: bool                      # the applied action comes from a certified teacher gain
     teacher_level: str                   # TeacherAction.level ("" without a teacher candidate)
     teacher_in_sync: bool                # teacher's patch start equals the coordinator's window
+    authority: float = 1.0               # fraction of A's bounds the student's action was held to (student ticks)
     counters: dict[str, int] = field(default_factory=dict)
 
     @property
@@ -246,6 +281,8 @@ class Coordinator:
         self.teacher_cfg = teacher_cfg or load_teacher_config()
         self.sets = self.teacher_cfg.teacher_sets()
         self.schedule = PatchSchedule.from_config(self.teacher_cfg)
+        self.authority = StudentAuthority(self.teacher_cfg.student_authority, self.sets,
+                                          self.teacher_cfg.model.period)
         self.P = np.array(self.cfg.P, dtype=float)
         self.counters: Counter[str] = Counter()
         self._last_student: np.ndarray | None = None
@@ -254,6 +291,7 @@ class Coordinator:
 
     def reset(self) -> None:
         self.schedule.reset()
+        self.authority.reset()
         self.counters.clear()
         self._last_student = None
         self._missing = 0
@@ -295,6 +333,9 @@ class Coordinator:
         if ev.new_patch:
             c["patches"] += 1
             c[ev.reason] += 1
+            if ev.reason in TRIGGER_REASONS and self.schedule.quick_trigger and self.authority.cfg.enabled:
+                self.authority.on_quick_trigger()
+                c["authority_cuts"] += 1
         elif ev.reason in (R_HANDBACK, R_EARLY, R_INVALID_STATE):
             c[ev.reason] += 1
         student, s_reason = self._student(t, student_action, student_stamp)
@@ -324,6 +365,7 @@ class Coordinator:
             reason = R_STATE_GAP if reason in (R_STUDENT, R_HANDBACK, R_EARLY) else f"{reason}+{R_STATE_GAP}"
 
         certified = False
+        authority = 1.0
         if use_teacher:
             if t_arr is None:
                 applied, source = np.zeros(ACTION_DIM), SOURCE_STANDSTILL
@@ -339,8 +381,13 @@ class Coordinator:
                 c["certified_ticks" if certified else "uncertified_ticks"] += 1
         else:
             assert student is not None
-            applied, source = student, SOURCE_STUDENT
+            authority = self.authority.fraction
+            applied, limited = self.authority.apply(student)
+            source = SOURCE_STUDENT
             c["student_ticks"] += 1
+            if limited:
+                reason = R_LIMITED if reason == R_STUDENT else f"{reason}+{R_LIMITED}"
+                c[R_LIMITED] += 1
         in_sync = True
         if ev.mode == MODE_TEACHER and teacher_action is not None:
             in_sync = teacher_action.patch_active and teacher_action.patch_start == ev.window_start
@@ -355,4 +402,4 @@ class Coordinator:
             window_start=ev.window_start, window_end=ev.window_end,
             patch_age=None if teacher_action is None else int(teacher_action.age_ticks),
             certified=certified, teacher_level="" if teacher_action is None else teacher_action.level,
-            teacher_in_sync=in_sync, counters=dict(c))
+            teacher_in_sync=in_sync, authority=authority, counters=dict(c))

@@ -415,6 +415,23 @@ class ProbationConfig:
 
 
 @dataclass
+class StudentAuthorityConfig:
+    """Less authority for a student that drives the robot out again at once (the coordinator; off by default).
+
+    A departure from the paper, for students that cannot be trusted: each quick re-trigger (a trigger
+    within ``probation.quick_ticks`` of a hand-back) multiplies the student's authority by ``cut``, down to
+    ``min_fraction``; on the student's ticks its action is clipped to that fraction of A's per-component
+    bounds (reason ``student_limited``), and each student tick regains authority at the rate that brings
+    it from ``min_fraction`` back to full in ``recovery_s`` of student time. A student that does not
+    re-trigger at once is never limited. The teacher's actions and the schedule are not affected."""
+
+    enabled: bool = spec(False, doc="scale the student's action box down after quick re-triggers")
+    cut: float = spec(0.5, gt=0.0, lt=1.0, doc="authority factor per quick re-trigger")
+    min_fraction: float = spec(0.03125, gt=0.0, le=1.0, doc="lowest authority, a fraction of A's bounds")
+    recovery_s: float = spec(10.0, gt=0.0, le=3600.0, doc="student time, s, from min_fraction back to full")
+
+
+@dataclass
 class StandstillConfig:
     """Last-resort action when no verified gain exists: hold height and attitude, stop moving (clipped to A)."""
 
@@ -437,6 +454,7 @@ class TeacherConfig:
     worker: WorkerConfig = field(default_factory=WorkerConfig)
     early_handback: EarlyHandbackConfig = field(default_factory=EarlyHandbackConfig)
     probation: ProbationConfig = field(default_factory=ProbationConfig)
+    student_authority: StudentAuthorityConfig = field(default_factory=StudentAuthorityConfig)
     standstill: StandstillConfig = field(default_factory=StandstillConfig)
 
     def validate(self) -> None:

@@ -74,6 +74,11 @@ probation:                  # longer teaching after quick re-triggers (coordinat
   enabled: false
   quick_ticks: 25           # a trigger within this many ticks of a hand-back is quick
   max_windows: 8            # windows in a row owed after quick re-triggers: 1, 2, 4, ... up to this
+student_authority:          # less authority after quick re-triggers (coordinator; off)
+  enabled: false
+  cut: 0.5                  # authority x this per quick re-trigger (quick: probation.quick_ticks)
+  min_fraction: 0.03125     # lowest authority: the student's box is this fraction of A's bounds
+  recovery_s: 10.0          # student time from min_fraction back to full authority, s
 standstill:
   kp_h: 50.0
   kd_v: 5.0

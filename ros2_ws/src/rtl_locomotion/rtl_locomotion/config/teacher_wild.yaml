@@ -1,12 +1,14 @@
 # HA-Teacher, the 'wild' profile, for a student that cannot be trusted: the default profile (teacher.yaml,
 # whose header explains chi/theta, alpha, gamma, kappa and zoh) plus roll/pitch rows in S, guard rows on
-# the roll/pitch rates, decoupled gains only and probation (longer teaching after quick re-triggers).
-# docs/teacher.md ("Second/Third/Eighth integration") has the measurements.
+# the roll/pitch rates, decoupled gains only, probation (longer teaching after quick re-triggers) and
+# the student authority (after quick re-triggers the student's action box shrinks, and grows back).
+# docs/teacher.md ("Second/Third/Eighth/Ninth integration") has the measurements.
 # Load with rtl_locomotion.teacher_model.load_teacher_config("wild").
 # Measured (`rtl teacher coverage wild --grid 3 --samples 1`: 1040 states of S \ L): certified 53.8 % at
 # zero attitude, 89.0 % over random roll/pitch/yaw in +-0.2 rad; all failures are containment.
 # `rtl teacher stress --profile wild` (60 s, no pushes, seeds 0-7 and 1000-1003): the random student in A
-# stays up on 12 of 12 seeds, the one at A's forward limit on 3 of 12 (the default profile: 0 of 2 each).
+# stays up on 11 of 12 seeds, the one at A's forward limit on 11 of 12 (without the student authority:
+# 12 of 12 and 3 of 12; the default profile: 0 of 2 each).
 # In runtime learning on the wild course an earlier version (guards, coupled gains) made the
 # physics-prior student fall where the default profile did not: not a default.
 profile: wild
@@ -76,6 +78,11 @@ probation:                  # longer teaching after quick re-triggers (coordinat
   enabled: true
   quick_ticks: 25           # a trigger within this many ticks of a hand-back is quick
   max_windows: 8            # windows in a row owed after quick re-triggers: 1, 2, 4, ... up to this
+student_authority:          # less authority after quick re-triggers (coordinator; on)
+  enabled: true
+  cut: 0.5                  # authority x this per quick re-trigger (quick: probation.quick_ticks)
+  min_fraction: 0.03125     # lowest authority: the student's box is this fraction of A's bounds
+  recovery_s: 10.0          # student time from min_fraction back to full authority, s
 standstill:
   kp_h: 50.0
   kd_v: 5.0
