@@ -94,7 +94,8 @@ def test_recorder_killed(tmp_path: Path) -> None:
     assert cut["recovered"] and cut["message_count"] > 0
     # the coordinator's own log is complete to the end: no fall, every tick, the bag up to the kill too
     rb = read_run(run.coordinator_log)
-    assert run.armed_at < FAULT_AT_S and rb.status_t[-1] >= run.armed_at + DURATION_S - 0.1
+    # the kill came after arming (on a slow start the launcher arms after FAULT_AT_S and the kill waits)
+    assert run.armed_at < run.acted_at and rb.status_t[-1] >= run.armed_at + DURATION_S - 0.1
     assert np.all(np.diff(rb.status_t[rb.status_t >= run.armed_at]) < 0.0201)
     part = read_run(run.bag)
     assert part.fall_time() is None and part.clock[-1] >= run.acted_at - 0.5
