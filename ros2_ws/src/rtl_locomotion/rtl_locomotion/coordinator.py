@@ -181,9 +181,11 @@ class StudentAuthority:
     def reset(self) -> None:
         self.fraction = 1.0
 
-    def on_quick_trigger(self) -> None:
+    def on_quick_trigger(self) -> bool:
+        """A quick re-trigger: cut the authority; False (nothing done) when the option is off."""
         if self.cfg.enabled:
             self.fraction = max(self.cfg.min_fraction, self.fraction * self.cfg.cut)
+        return self.cfg.enabled
 
     def apply(self, a: np.ndarray) -> tuple[np.ndarray, bool]:
         """The student's action within its authority (and whether it was clipped); one student tick."""
@@ -333,8 +335,7 @@ class Coordinator:
         if ev.new_patch:
             c["patches"] += 1
             c[ev.reason] += 1
-            if ev.reason in TRIGGER_REASONS and self.schedule.quick_trigger and self.authority.cfg.enabled:
-                self.authority.on_quick_trigger()
+            if ev.reason in TRIGGER_REASONS and self.schedule.quick_trigger and self.authority.on_quick_trigger():
                 c["authority_cuts"] += 1
         elif ev.reason in (R_HANDBACK, R_EARLY, R_INVALID_STATE):
             c[ev.reason] += 1

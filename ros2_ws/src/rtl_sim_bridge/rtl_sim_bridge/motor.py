@@ -94,18 +94,18 @@ def validate_command(names: list[str], q: list[float], dq: list[float], kp: list
             arr = out
         arrays[key] = arr
     tol = cfg.position_tolerance
-    checks = (   # (field, its out-of-range mask, the rule) -- masks built one at a time, rules only on failure
-        ("kp", lambda a: (a < 0) | (a > cfg.max_kp), lambda: f"outside [0, {cfg.max_kp}]"),
-        ("kd", lambda a: (a < 0) | (a > cfg.max_kd), lambda: f"outside [0, {cfg.max_kd}]"),
-        ("q", lambda a: (a < limits.q_min - tol) | (a > limits.q_max + tol), lambda: "outside the joint range"),
-        ("dq", lambda a: np.abs(a) > limits.speed, lambda: "above the joint speed limit"),
-        ("tau_ff", lambda a: np.abs(a) > limits.torque, lambda: "above the torque limit"),
+    checks = (   # (field, its out-of-range mask, the rule) -- masks built one at a time
+        ("kp", lambda a: (a < 0) | (a > cfg.max_kp), f"outside [0, {cfg.max_kp}]"),
+        ("kd", lambda a: (a < 0) | (a > cfg.max_kd), f"outside [0, {cfg.max_kd}]"),
+        ("q", lambda a: (a < limits.q_min - tol) | (a > limits.q_max + tol), "outside the joint range"),
+        ("dq", lambda a: np.abs(a) > limits.speed, "above the joint speed limit"),
+        ("tau_ff", lambda a: np.abs(a) > limits.torque, "above the torque limit"),
     )
     for key, out_of_range, rule in checks:
         bad = out_of_range(arrays[key])
         if bad.any():
             j = int(np.flatnonzero(bad)[0])
-            return None, f"'{key}' of {limits.names[j]} = {arrays[key][j]:.4g} {rule()}"
+            return None, f"'{key}' of {limits.names[j]} = {arrays[key][j]:.4g} {rule}"
     return MotorCommand(stamp=stamp, **arrays), ""
 
 
