@@ -28,7 +28,8 @@ def test_estimator_stalls_for_half_a_second(tmp_path: Path) -> None:
     assert run.rc == 0, run.tail()
     rb = read_run(run.bag)
     assert_common(run, rb, FAULT_AT_S, ("state_gap",), status_gap_s=0.5)
-    assert "no state estimate for t=" in run.out            # the leg controller stepped on without one
+    assert "no state estimate for t=" in run.out            # the leg controller stepped on without one,
+    assert "model acceleration on the fallback state" in run.out   # on its own state (IMU, legs)
 
 
 def test_point_cloud_stops(tmp_path: Path) -> None:

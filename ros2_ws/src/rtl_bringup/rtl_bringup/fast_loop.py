@@ -14,6 +14,11 @@ per physics step: motor torques and integration (``Simulator.step``); the IMU sa
    the ``Coordinator`` decides; the student learns from the transition it records;
 5. the ``LegController`` turns the applied action into joint targets -> ``Simulator.submit_command``.
 
+``state_stalls`` emulates a stalled estimator (the graph's fault tests drop its messages): on those
+ticks the teacher, the coordinator and the student get nothing (they read the estimator's tracking
+error), and the leg controller acts with the model acceleration on its own ``StateFallback``, as
+the leg controller node does.
+
 Privileged ground truth is read only for the episode's metrics (fall, collision, energy) and, when
 ``state_source = ground_truth`` (tests), as the state.
 """
@@ -32,6 +37,7 @@ from rtl_locomotion.coordinator import Coordinator, Decision, load_coordinator_c
 from rtl_locomotion.leg_controller import LegController
 from rtl_locomotion.locomotion_config import load_locomotion_config
 from rtl_locomotion.state import RobotState, quat_to_rpy
+from rtl_locomotion.state_fallback import StateFallback
 from rtl_locomotion.student.normalization import waypoint_observation
 from rtl_locomotion.student.reward import motor_power_samples
 from rtl_locomotion.teacher import Teacher
@@ -74,6 +80,7 @@ class LoopOptions:
     max_time_s: float = 120.0           # episode time limit, sim s
     stop_when_done: bool = True
     sim_overrides: dict | None = None
+    state_stalls: tuple[tuple[float, float], ...] = ()   # (start s > 0, duration s): the estimator's output withheld
 
 
 @dataclass
@@ -163,6 +170,11 @@ class FastLoop:
         if self.opts.state_source not in STATE_SOURCES:
             raise ValueError(f"state_source must be one of {STATE_SOURCES} (got {self.opts.state_source!r})")
         o = self.opts
+        for stall in o.state_stalls:
+            if len(stall) != 2 or not (stall[0] > 0.0 and stall[1] > 0.0):
+                raise ValueError(f"state_stalls: each is (start_s > 0, duration_s > 0), got {stall!r}")
+        if o.state_stalls and o.state_source != "estimator":
+            raise ValueError("state_stalls need state_source 'estimator' (they withhold its output)")
         overrides = {"world": o.world, "seed": o.seed, "camera_enabled": o.navigation, **(o.sim_overrides or {})}
         self.sim = Simulator(load_sim_config(overrides=overrides))
         self.loc_cfg = load_locomotion_config()
@@ -184,6 +196,7 @@ class FastLoop:
             self.teacher = Teacher(tcfg)
             self.coordinator = Coordinator(load_coordinator_config(o.coordinator_config), tcfg)
         self.student = student
+        self.fallback = StateFallback(load_estimator_config(), robot=self.sim.robot_cfg) if o.state_stalls else None
         self.reset()
 
     # -- episode ---------------------------------------------------------------------------
@@ -193,6 +206,8 @@ class FastLoop:
         self.ctrl.reset()
         gt = self.sim.ground_truth()
         self.estimator.reset(position=gt.pos[:2], stamp=None)
+        if self.fallback is not None:
+            self.fallback.reset()
         self.navigator = Navigator(self.nav_cfg)
         if self.teacher is not None:
             self.teacher.reset()
@@ -297,9 +312,34 @@ class FastLoop:
                           source=source, reason=reason, certified=certified, vx_ref=vx, wz_ref=wz, power_w=power,
                           decision=decision)
 
+    def stalled(self, t: float) -> bool:
+        """True on a tick inside one of ``state_stalls`` (the estimator's output withheld)."""
+        return any(t0 - 1e-9 <= t < t0 + dur - 1e-9 for t0, dur in self.opts.state_stalls)
+
+    def act_without_state(self, sensed: Sensed) -> TickRecord:
+        """A tick of a stalled estimator: the leg controller alone, the model acceleration on its
+        fallback state (the last estimate's when it has none), nothing to the teacher or the coordinator."""
+        assert self.fallback is not None
+        state = self.fallback.state(sensed.t)
+        assert state is not None, "a stall starts after the first tick (checked in __init__)"
+        vx, wz = self._ref
+        action = self.ctrl.model_action(state, vx, wz)
+        targets, diag = self.ctrl.step(sensed.t, state, sensed.q, sensed.dq, sensed.contacts, action, vx, wz)
+        self.sim.submit_command(list(JOINT_NAMES), targets.q, targets.dq, targets.kp, targets.kd, targets.tau_ff)
+        power = self._advance()
+        self.tick += 1
+        return TickRecord(tick=sensed.tick, t=sensed.t, s=state.s, e=sensed.e, obs=sensed.obs,
+                          applied=np.asarray(diag["a_desired"], float).copy(), source="model", reason="state_missing",
+                          certified=False, vx_ref=vx, wz_ref=wz, power_w=power)
+
     def step(self) -> TickRecord:
         """One control tick (sense, plan, decide, act) and the physics steps up to the next one."""
         sensed = self.sense()
+        if self.fallback is not None:
+            self.fallback.joints(sensed.t, sensed.q, sensed.dq, sensed.contacts)
+            if self.stalled(sensed.t):
+                return self.act_without_state(sensed)
+            self.fallback.anchor(sensed.state)
         proposal = self.student.act(sensed.tick, sensed.t, sensed.obs) if self.student is not None else None
         return self.act(sensed, proposal)
 
@@ -313,6 +353,8 @@ class FastLoop:
             if self.opts.state_source == "estimator" and sim.physics_steps % self._n_imu == 0:
                 imu = sim.imu()
                 self.estimator.predict(wire_time(imu.stamp), imu.quat_wxyz, imu.gyro, imu.acc)
+                if self.fallback is not None:
+                    self.fallback.imu(wire_time(imu.stamp), imu.quat_wxyz, imu.gyro, imu.acc)
             qd, tau = sim.joint_velocity_torque()
             p += float(motor_power_samples(tau, qd))
         return p / n

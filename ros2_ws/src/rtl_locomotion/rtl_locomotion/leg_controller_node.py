@@ -11,8 +11,10 @@ realise), `/locomotion/model_action`, and `/locomotion/leg_controller/diagnostic
 
 A non-finite, wrongly shaped, out-of-set, missing or stale action is never executed: the model
 acceleration is used instead and the reason is reported in the diagnostics and logged. A tick whose
-state estimate does not come within ``state_wait_s`` (a stalled estimator) runs on the last estimate
-with zero desired acceleration (``state_missing``), so the legs keep stepping.
+state estimate does not come within ``state_wait_s`` (a stalled estimator) runs with the model
+acceleration on the node's own ``StateFallback`` (``state_missing``): a copy of the estimator's
+filter (``estimator_config``) fed with `/imu` and the joints, anchored to every estimate that came,
+so the legs keep stepping on a fresh attitude, velocity and height.
 
 Until armed (parameter ``armed``, service `/locomotion/arm`, std_srvs/SetBool) it holds the
 joints at the stand pose; the launcher arms it once the graph passes its health check.
@@ -31,7 +33,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue  # n
 from geometry_msgs.msg import AccelStamped, TwistStamped  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
 from rclpy.node import Node  # noqa: E402
-from sensor_msgs.msg import JointState  # noqa: E402
+from sensor_msgs.msg import Imu, JointState  # noqa: E402
 from std_srvs.srv import SetBool  # noqa: E402
 
 from rtl_common.config import ConfigError  # noqa: E402
@@ -44,6 +46,8 @@ from rtl_locomotion.joint_hold import hold_targets, load_joint_hold_config  # no
 from rtl_locomotion.leg_controller import LegController  # noqa: E402
 from rtl_locomotion.locomotion_config import load_locomotion_config  # noqa: E402
 from rtl_locomotion.state import RobotState, quat_to_rpy  # noqa: E402
+from rtl_locomotion.state_fallback import StateFallback  # noqa: E402
+from rtl_sensing.estimator import load_estimator_config  # noqa: E402
 from rtl_sim_bridge.go2_model import JOINT_NAMES, load_robot_config  # noqa: E402
 
 QOS = graph_qos()
@@ -78,6 +82,9 @@ class LegControllerNode(Node):
         self.state_wait_s = float(self.declare_parameter("state_wait_s", 0.4 if lockstep else 0.03).value)
         robot = load_robot_config()
         self.controller = LegController(self.cfg, robot)
+        # the estimator's configuration (as the sensing node's estimator_config) for the fallback state
+        est_path = self.declare_parameter("estimator_config", "").value
+        self.fallback = StateFallback(load_estimator_config(est_path or None), robot=robot)
         self.armed = bool(self.declare_parameter("armed", True).value)
         self.stand = hold_targets(load_joint_hold_config(), robot)
         self.wait_for_reference = bool(self.declare_parameter("wait_for_reference", True).value)
@@ -100,6 +107,7 @@ class LegControllerNode(Node):
         self.create_subscription(FootContacts, "/foot_contacts", self._on("contacts"), QOS)
         self.create_subscription(Odometry, self.state_topic, self._on("state"), QOS)
         self.create_subscription(TwistStamped, "/nav/reference", self._on("reference"), QOS)
+        self.create_subscription(Imu, "/imu", self.on_imu, QOS)
         self.create_service(SetBool, "/locomotion/arm", self.on_arm)
         if self.action_source == "topic":
             self.create_subscription(AccelStamped, "/locomotion/action", self._on("action"), QOS)
@@ -112,10 +120,15 @@ class LegControllerNode(Node):
         """Arm (walk) or disarm (joint hold at the stand pose)."""
         if req.data and not self.armed:
             self.controller.reset()
+            self.fallback.reset()
         self.armed = bool(req.data)
         self.get_logger().info("armed: walking" if self.armed else "disarmed: joint hold at the stand pose")
         res.success, res.message = True, "armed" if self.armed else "disarmed"
         return res
+
+    def on_imu(self, msg: Imu) -> None:
+        o, g, a = msg.orientation, msg.angular_velocity, msg.linear_acceleration
+        self.fallback.imu(seconds_of(msg.header.stamp), (o.w, o.x, o.y, o.z), (g.x, g.y, g.z), (a.x, a.y, a.z))
 
     def _on(self, name: str):
         def callback(msg: Any) -> None:
@@ -184,7 +197,6 @@ class LegControllerNode(Node):
         if inputs["state"] is None:               # armed before any estimate: hold the stand pose
             self.tick_standing(t)
             return
-        state = state_from_odom(inputs["state"])
         stale = bool(inputs.get("state_missing"))
         self.state_missing = self.state_missing + 1 if stale else 0
         ref = inputs.get("reference")
@@ -193,23 +205,31 @@ class LegControllerNode(Node):
         order = [index[n] for n in JOINT_NAMES]
         q = np.asarray(joints.position)[order]
         dq = np.asarray(joints.velocity)[order]
+        in_contact = np.asarray(contacts.in_contact, bool)
+        self.fallback.joints(t, q, dq, in_contact)
+        state = state_from_odom(inputs["state"])
+        if stale:                            # no estimate for this tick: the fallback state (the last
+            state = self.fallback.state(t) or state   # estimate only before any anchor)
+        else:
+            self.fallback.anchor(state)
         model = self.controller.model_action(state, vx, wz)
         if stale:
-            action: Any = np.zeros(6)       # no estimate for this tick: keep stepping, no desired acceleration
+            action: Any = model             # the teacher and the coordinator are blind too
         elif self.action_source == "topic":
             msg = inputs.get("action")
             action = accel_to_array(msg.accel) if msg is not None else None
         else:
             action = model
-        targets, diag = self.controller.step(t, state, q, dq, np.asarray(contacts.in_contact, bool), action, vx, wz)
+        targets, diag = self.controller.step(t, state, q, dq, in_contact, action, vx, wz)
         reason = diag["action_rejected"] or ("missing" if action is None else "")
         if stale:
             reason = "state_missing"
             now = time.monotonic()
             if self.state_missing == 1 or now - self._last_warn > 1.0:
                 self._last_warn = now
+                source = "the fallback state (IMU, legs)" if self.fallback.gap_ticks else "the last estimate"
                 self.get_logger().warning(f"no state estimate for t={t:.2f} ({self.state_missing} ticks): "
-                                          "stepping on the last one with zero desired acceleration")
+                                          f"model acceleration on {source}")
         if diag["action_used"] == "model" and self.action_source == "topic":
             self.fallbacks += 1
             now = time.monotonic()
