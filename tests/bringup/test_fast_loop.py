@@ -74,3 +74,24 @@ def test_guard_rows_trigger_a_patch_but_are_not_safety_rows() -> None:
     small = load_teacher_config("wild", {"sets": {"teacher_d": [10.0] * 6}}).teacher_sets()
     assert small.in_A(np.array([0, 0, 0, 19.0, 0, 0]))
     assert np.array_equal(np.abs(small.clip_action(np.full(6, 50.0))), np.full(6, 10.0))
+
+
+def test_a_dead_teacher_leaves_the_stand_still_to_the_coordinator() -> None:
+    """The teacher's candidate stops at 10 s (its node dead or hung) under a random student on the wild
+    course: every tick the teacher is needed, the coordinator applies the stand-still itself. Zero
+    acceleration instead (the rule before) brought the robot down within 2.4 s on 8 of 8 seeds."""
+    loop = FastLoop(LoopOptions(world="wild", seed=0, max_time_s=15.5, teacher_profile="wild", stop_when_done=False,
+                                sim_overrides={"pushes": False}), Scripted("random", seed=0))
+    step = loop.teacher.step
+    loop.teacher.step = lambda e, s, k, **kw: None if 10.0 <= 0.02 * k < 15.0 else step(e, s, k, **kw)
+    try:
+        res = loop.run_episode()
+    finally:
+        loop.close()
+    dead = [r for r in res.records if 10.0 <= r.t < 15.0]
+    still = [r for r in dead if r.source == "standstill"]
+    assert not res.fell and res.sim_time == pytest.approx(15.5, abs=0.03)
+    assert len(still) > 200 and all("teacher_missing" in r.reason for r in still)
+    assert all(r.source in ("standstill", "student") for r in dead)
+    applied = np.array([r.decision.applied for r in still])
+    assert np.all(np.isfinite(applied)) and np.abs(applied).max() > 1.0     # it acts: not zero

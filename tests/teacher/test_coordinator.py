@@ -287,8 +287,21 @@ def test_missing_teacher_action_gives_standstill_never_raises() -> None:
     f = Feed()
     f(IN_L)
     d = f(MARGIN, teacher=None)
-    assert d.mode == "teacher" and d.source == "standstill" and np.array_equal(d.applied, np.zeros(6))
+    # the teacher's stand-still, computed by the coordinator: here only the height row acts (s = e)
+    kp_h = TCFG.standstill.kp_h
+    assert d.mode == "teacher" and d.source == "standstill" and "teacher_missing" in d.reason
+    np.testing.assert_allclose(d.applied, [0.0, 0.0, -kp_h * MARGIN[0], 0.0, 0.0, 0.0])
     assert d.counters["teacher_missing"] == 1
+    # with the state: stop the walk, level the trunk (a moving, rolled robot), clipped into A
+    s = np.zeros(10)
+    s[0], s[1], s[4], s[7] = 0.3, 0.1, 0.4, -0.2          # h, roll, vx, wx
+    c = TCFG.standstill
+    d = f.c.step(f.tick, 0.02 * f.tick, MARGIN, s, STUDENT, 0.02 * f.tick, None)
+    np.testing.assert_allclose(d.applied, [-c.kd_v * 0.4, 0.0, -c.kp_h * MARGIN[0],
+                                           -c.kp_rp * 0.1 + c.kd_w * 0.2, 0.0, 0.0])
+    f.tick += 1
+    d = f(np.full(10, np.nan), teacher=None)               # never a NaN, never an exception
+    assert np.all(np.isfinite(d.applied)) and d.source == "standstill"
     d = f(MARGIN, teacher=np.array([0, 0, 50.0, 0, 0, 0]))   # outside A: clipped
     assert d.applied[2] == pytest.approx(10.0) and d.counters["teacher_clipped"] == 1
 

@@ -14,7 +14,9 @@
   student's later ticks; a student action beyond it is clipped (reason ``student_limited``).
 * :class:`Coordinator` adds the student checks (missing for more than ``hold_missing_ticks``, stale,
   non-finite, outside A: the teacher's action is applied instead; after ticks without a state estimate,
-  ``state_gap``, the teacher acts on the first tick back) and writes a :class:`Decision`
+  ``state_gap``, the teacher acts on the first tick back; without the teacher's candidate where it is
+  needed, ``teacher_missing``, the teacher's stand-still action, computed here from e and s) and writes
+  a :class:`Decision`
   record every tick: mode, reason, e, e'Pe, both candidates, the applied action, patch age, the
   certified flag, counters and the source of the learning transition.
 
@@ -34,7 +36,7 @@ from rtl_common.config import load_yaml, spec
 from rtl_locomotion.teacher_model import (ACTION_DIM, REGION_INVALID, REGION_L, REGION_OUTSIDE,
                                           STATE_DIM, EarlyHandbackConfig, ProbationConfig,
                                           StudentAuthorityConfig, TeacherAction, TeacherConfig, TeacherSets,
-                                          load_teacher_config)
+                                          load_teacher_config, standstill_action)
 
 CONFIG = Path(__file__).with_name("config") / "coordinator.yaml"
 
@@ -368,8 +370,9 @@ class Coordinator:
         certified = False
         authority = 1.0
         if use_teacher:
-            if t_arr is None:
-                applied, source = np.zeros(ACTION_DIM), SOURCE_STANDSTILL
+            if t_arr is None:            # the teacher is dead or hung: its last resort, computed here
+                applied = standstill_action(e, s, self.teacher_cfg.standstill, self.sets)
+                source = SOURCE_STANDSTILL
                 reason = f"{reason}+teacher_missing"
                 c["teacher_missing"] += 1
             else:

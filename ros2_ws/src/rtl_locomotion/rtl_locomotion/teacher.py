@@ -47,9 +47,9 @@ from typing import Callable
 import numpy as np
 import scipy.sparse as sp
 
-from rtl_locomotion.teacher_model import (ACTION_DIM, I_H, I_PITCH, I_ROLL, OMEGA, STATE_DIM, VEL, TeacherAction,
+from rtl_locomotion.teacher_model import (ACTION_DIM, I_H, I_PITCH, I_ROLL, OMEGA, STATE_DIM, TeacherAction,
                                           TeacherConfig, TeacherModel, TeacherSets, best_gamma, load_teacher_config,
-                                          tau_min)
+                                          standstill_action, tau_min)
 
 __all__ = ["PatchLMI", "ReducedPatchLMI", "make_solver", "SolveResult", "Gain", "CertificateCheck",
            "check_certificate", "definition2", "SolveAheadWorker", "Teacher", "TeacherAction", "load_teacher_config",
@@ -1276,19 +1276,9 @@ class Teacher:
         return self.sets.patch_centre(e, self.cfg.patch.chi, self.cfg.patch.centre == "rest")
 
     def standstill(self, e: np.ndarray, s: np.ndarray) -> np.ndarray:
-        """Conservative stand-still: hold height and attitude, stop moving (clipped into A)."""
-        c = self.cfg.standstill
-        e = np.nan_to_num(np.asarray(e, dtype=float), nan=0.0, posinf=0.0, neginf=0.0)
-        s = np.nan_to_num(np.asarray(s, dtype=float), nan=0.0, posinf=0.0, neginf=0.0)
-        if e.shape != (STATE_DIM,) or s.shape != (STATE_DIM,):
-            return np.zeros(ACTION_DIM)
-        a = np.zeros(ACTION_DIM)
-        a[0:3] = -c.kd_v * s[VEL]
-        a[2] += -c.kp_h * e[I_H]
-        a[3] = -c.kp_rp * s[I_ROLL] - c.kd_w * s[OMEGA][0]
-        a[4] = -c.kp_rp * s[I_PITCH] - c.kd_w * s[OMEGA][1]
-        a[5] = -c.kd_w * e[OMEGA][2]
-        return self.sets.clip_action(a)
+        """Conservative stand-still: hold height and attitude, stop moving (clipped into A;
+        :func:`rtl_locomotion.teacher_model.standstill_action`)."""
+        return standstill_action(e, s, self.cfg.standstill, self.sets)
 
     # --- public API ------------------------------------------------------------------------
     def step(self, e: np.ndarray, s: np.ndarray, tick: int, feed: bool = True,

@@ -441,6 +441,27 @@ class StandstillConfig:
     kd_w: float = spec(10.0, ge=0.0, le=1000.0, doc="1/s on the angular velocity s_w")
 
 
+def standstill_action(e: np.ndarray, s: np.ndarray | None, cfg: StandstillConfig, sets: "TeacherSets") -> np.ndarray:
+    """The conservative stand-still (6,): hold height and attitude, stop moving, clipped into A.
+
+    ``a_v = -kd_v s_v`` (``a_z`` also ``- kp_h e_h``), ``a_roll/pitch = -kp_rp s_rp - kd_w s_w``,
+    ``a_yaw = -kd_w e_wz``. Non-finite entries count as 0; without ``s`` (or with a wrong shape) the
+    error stands in for it (they differ only by the reference: vx_ref, wz_ref and the height)."""
+    e = np.nan_to_num(np.asarray(e, dtype=float).reshape(-1), nan=0.0, posinf=0.0, neginf=0.0)
+    if e.shape != (STATE_DIM,):
+        return np.zeros(ACTION_DIM)
+    s = e if s is None else np.nan_to_num(np.asarray(s, dtype=float).reshape(-1), nan=0.0, posinf=0.0, neginf=0.0)
+    if s.shape != (STATE_DIM,):
+        s = e
+    a = np.zeros(ACTION_DIM)
+    a[0:3] = -cfg.kd_v * s[VEL]
+    a[2] += -cfg.kp_h * e[I_H]
+    a[3] = -cfg.kp_rp * s[I_ROLL] - cfg.kd_w * s[OMEGA][0]
+    a[4] = -cfg.kp_rp * s[I_PITCH] - cfg.kd_w * s[OMEGA][1]
+    a[5] = -cfg.kd_w * e[OMEGA][2]
+    return sets.clip_action(a)
+
+
 @dataclass
 class TeacherConfig:
     """HA-Teacher: model, sets, patch parameters, LMI form, solver, worker, fallbacks."""
