@@ -370,7 +370,7 @@ class Coordinator:
         certified = False
         authority = 1.0
         if use_teacher:
-            if t_arr is None:            # the teacher is dead or hung: its last resort, computed here
+            if t_arr is None:            # no usable teacher action: its last resort, computed here
                 applied = standstill_action(e, s, self.teacher_cfg.standstill, self.sets)
                 source = SOURCE_STANDSTILL
                 reason = f"{reason}+teacher_missing"
