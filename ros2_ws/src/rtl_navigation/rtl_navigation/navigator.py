@@ -29,6 +29,15 @@ from rtl_navigation.planner import PlanResult, SplinePlanner
 from rtl_navigation.waypoints import Progress, WaypointManager
 
 
+def _same_inputs(a: tuple | None, b: tuple) -> bool:
+    """Two cost-map inputs ``(geometry, blocked mask, unknown mask or None)`` are equal."""
+    if a is None or a[0] != b[0] or not np.array_equal(a[1], b[1]):
+        return False
+    if a[2] is None or b[2] is None:
+        return a[2] is None and b[2] is None
+    return bool(np.array_equal(a[2], b[2]))
+
+
 @dataclass
 class NavStep:
     plan: PlanResult
@@ -77,13 +86,10 @@ class Navigator:
             return self._costmap
         grid = grid_fn()
         blocked, unknown = self.builder.inputs(grid)
-        geometry = (float(grid.resolution), tuple(grid.origin), goal)
-        last = self._cache_inputs
-        if (self._costmap is None or last is None or last[0] != geometry or not np.array_equal(last[1], blocked)
-                or (last[2] is None) != (unknown is None)
-                or (unknown is not None and not np.array_equal(last[2], unknown))):
+        inputs = ((float(grid.resolution), tuple(grid.origin), goal), blocked, unknown)
+        if self._costmap is None or not _same_inputs(self._cache_inputs, inputs):
             self._costmap = self.builder.build(grid, goal)
-            self._cache_inputs = (geometry, blocked, unknown)
+            self._cache_inputs = inputs
             self.costmap_builds += 1
         elif self._costmap.stamp != grid.stamp:
             self._costmap = replace(self._costmap, stamp=grid.stamp)
