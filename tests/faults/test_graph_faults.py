@@ -1,11 +1,12 @@
-"""Fault injection beyond the student (real launches, wild, lockstep): a stalled estimator, a dead
-camera, a paused clock, a killed recorder, an infeasible teacher, a push beyond the learning margin.
+"""Fault injection beyond the student (real launches, wild, lockstep): a stalled estimator, a lost IMU,
+a dead camera, a paused clock, a killed recorder, an infeasible teacher, a push beyond the learning margin.
 
 Each case: no fall, the fault is named (by the coordinator where it sees it, else by the node that
 does), nothing is lost from the bags that stay up, and they read back completely.
 """
 from __future__ import annotations
 
+import re
 import threading
 import time
 from pathlib import Path
@@ -18,6 +19,7 @@ from fault_runs import (DURATION_S, FAULT_AT_S, add_relay, assert_common, base_p
 ERROR = "rtl_interfaces/msg/TrackingError"
 ODOM = "nav_msgs/msg/Odometry"
 CLOUD = "sensor_msgs/msg/PointCloud2"
+IMU = "sensor_msgs/msg/Imu"
 
 
 def test_estimator_stalls_for_half_a_second(tmp_path: Path) -> None:
@@ -30,6 +32,22 @@ def test_estimator_stalls_for_half_a_second(tmp_path: Path) -> None:
     assert_common(run, rb, FAULT_AT_S, ("state_gap",), status_gap_s=0.5)
     assert "no state estimate for t=" in run.out            # the leg controller stepped on without one,
     assert "model acceleration on the fallback state" in run.out   # on its own state (IMU, legs)
+
+
+def test_imu_stops(tmp_path: Path) -> None:
+    """The estimator's IMU is gone from 6.5 s: its attitude freezes, /state/odom flags it after
+    imu_timeout_s (0.25 s) and the leg controller stops on four feet for the rest of the run."""
+    prof = base_profile()
+    add_relay(prof, "sim_bridge", [("/imu", IMU)], {"kind": "drop", "start_s": FAULT_AT_S}, consumer="sensing")
+    run = launch(tmp_path, prof)
+    assert run.rc == 0, run.tail()
+    rb = read_run(run.bag)
+    # the sensing node waits for the IMU while it is live (two ticks): no decision on those
+    assert_common(run, rb, FAULT_AT_S, (), status_gap_s=0.04)
+    stops = re.findall(r"IMU lost at t=([0-9.]+)", run.out)
+    assert len(stops) == 1, run.tail()
+    # the last sample is the one of 6.49 s; the first tick more than 0.25 s later is flagged
+    assert FAULT_AT_S + 0.25 <= float(stops[0]) <= FAULT_AT_S + 0.25 + 0.03, stops
 
 
 def test_point_cloud_stops(tmp_path: Path) -> None:

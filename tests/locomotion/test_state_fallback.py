@@ -87,3 +87,28 @@ def test_bad_stalls_are_refused() -> None:
         FastLoop(LoopOptions(world="flat", navigation=False, state_stalls=((0.0, 0.5),)))
     with pytest.raises(ValueError, match="state_source"):
         FastLoop(LoopOptions(world="flat", navigation=False, state_source="ground_truth", state_stalls=((1.0, 0.5),)))
+
+
+def _imu_lost_run(seed: int, timeout_s: float) -> object:
+    st = LearningStudent(load_student_config(overrides={"learner": {"mode": "inline"}}), learn=False)
+    st.load(DEFAULT_CHECKPOINT)
+    loop = FastLoop(LoopOptions(world="wild", seed=seed, max_time_s=17.0, imu_outages=((12.0, 5.0),),
+                                sim_overrides={"pushes": False}), st)
+    loop.estimator.cfg.imu_timeout_s = timeout_s
+    try:
+        return loop.run_episode(keep_records=True)
+    finally:
+        loop.close()
+
+
+def test_a_lost_imu_stops_the_robot_on_four_feet() -> None:
+    """Seed 1, the IMU gone from 12 s: walking on the frozen attitude falls within two seconds; the stop
+    once the attitude is stale (``imu_timeout_s``) stands for the remaining 4.7 s."""
+    res = _imu_lost_run(1, 0.25)
+    stopped = [r for r in res.records if r.reason == "attitude_stale"]
+    assert not res.fell and res.sim_time == pytest.approx(17.0, abs=0.03)
+    # the last sample is the one of 11.99 s: the first tick more than 0.25 s after it stops, for good
+    assert stopped and stopped[0].t == pytest.approx(12.26, abs=0.011) and stopped[-1] is res.records[-1]
+    assert len(stopped) == len([r for r in res.records if r.t >= stopped[0].t])
+    walking = _imu_lost_run(1, 0.0)
+    assert walking.fell and 12.0 < walking.fall_time < 14.0

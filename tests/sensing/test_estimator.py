@@ -176,6 +176,24 @@ def test_bad_imu_samples_are_skipped_and_counted(robot):
     assert np.isfinite(est.estimate().v_world).all()
 
 
+def test_the_attitude_is_stale_once_the_imu_is_older_than_its_timeout(robot):
+    est = StateEstimator(robot=robot)
+    assert est.cfg.imu_timeout_s == pytest.approx(0.25)
+    stand = load_robot_config().stand_pose
+    est.correct(0.5, stand, [0.0] * 12, [True] * 4)
+    assert not est.estimate().attitude_stale           # no sample yet: not judged here (the health check is)
+    est.predict(1.0, [1, 0, 0, 0], [0, 0, 0], [0.0, 0.0, G])
+    est.correct(1.25, stand, [0.0] * 12, [True] * 4)
+    assert est.imu_age(1.25) == pytest.approx(0.25) and not est.estimate().attitude_stale
+    est.correct(1.26, stand, [0.0] * 12, [True] * 4)   # the joints go on, the IMU does not
+    assert est.estimate().attitude_stale and est.attitude_stale(1.26)
+    est.predict(1.27, [1, 0, 0, 0], [0, 0, 0], [0.0, 0.0, G])
+    assert not est.estimate().attitude_stale           # the flag itself is not latched (the legs' stop is)
+    never = StateEstimator(EstimatorConfig(imu_timeout_s=0.0), robot=robot)
+    never.predict(1.0, [1, 0, 0, 0], [0, 0, 0], [0.0, 0.0, G])
+    assert not never.attitude_stale(100.0)
+
+
 def test_no_stance_predicts_only_and_bad_joints_are_rejected(robot):
     est = StateEstimator(robot=robot)
     q = np.asarray(robot.stand_pose, dtype=float)

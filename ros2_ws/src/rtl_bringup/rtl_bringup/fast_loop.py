@@ -17,7 +17,9 @@ per physics step: motor torques and integration (``Simulator.step``); the IMU sa
 ``state_stalls`` emulates a stalled estimator (the graph's fault tests drop its messages): on those
 ticks the teacher, the coordinator and the student get nothing (they read the estimator's tracking
 error), and the leg controller acts with the model acceleration on its own ``StateFallback``, as
-the leg controller node does.
+the leg controller node does. ``imu_outages`` drops IMU samples: once the estimate's attitude is
+stale (the estimator's ``imu_timeout_s``) the legs hold the stand pose for the rest of the episode, as
+the leg controller node does until re-armed, and nothing upstream is asked any more.
 
 Privileged ground truth is read only for the episode's metrics (fall, collision, energy) and, when
 ``state_source = ground_truth`` (tests), as the state.
@@ -34,6 +36,7 @@ import numpy as np
 from rtl_common.sync import wire_time
 from rtl_common.tracking import DefaultReference, desired_state, tracking_error
 from rtl_locomotion.coordinator import Coordinator, Decision, load_coordinator_config
+from rtl_locomotion.joint_hold import hold_targets, load_joint_hold_config
 from rtl_locomotion.leg_controller import LegController
 from rtl_locomotion.locomotion_config import load_locomotion_config
 from rtl_locomotion.state import RobotState, quat_to_rpy
@@ -81,6 +84,7 @@ class LoopOptions:
     stop_when_done: bool = True
     sim_overrides: dict | None = None
     state_stalls: tuple[tuple[float, float], ...] = ()   # (start s > 0, duration s): the estimator's output withheld
+    imu_outages: tuple[tuple[float, float], ...] = ()    # (start s > 0, duration s): IMU samples lost
 
 
 @dataclass
@@ -170,11 +174,12 @@ class FastLoop:
         if self.opts.state_source not in STATE_SOURCES:
             raise ValueError(f"state_source must be one of {STATE_SOURCES} (got {self.opts.state_source!r})")
         o = self.opts
-        for stall in o.state_stalls:
-            if len(stall) != 2 or not (stall[0] > 0.0 and stall[1] > 0.0):
-                raise ValueError(f"state_stalls: each is (start_s > 0, duration_s > 0), got {stall!r}")
-        if o.state_stalls and o.state_source != "estimator":
-            raise ValueError("state_stalls need state_source 'estimator' (they withhold its output)")
+        for name in ("state_stalls", "imu_outages"):
+            for stall in getattr(o, name):
+                if len(stall) != 2 or not (stall[0] > 0.0 and stall[1] > 0.0):
+                    raise ValueError(f"{name}: each is (start_s > 0, duration_s > 0), got {stall!r}")
+            if getattr(o, name) and o.state_source != "estimator":
+                raise ValueError(f"{name} need state_source 'estimator' (they act on its inputs and output)")
         overrides = {"world": o.world, "seed": o.seed, "camera_enabled": o.navigation, **(o.sim_overrides or {})}
         self.sim = Simulator(load_sim_config(overrides=overrides))
         self.loc_cfg = load_locomotion_config()
@@ -197,6 +202,7 @@ class FastLoop:
             self.coordinator = Coordinator(load_coordinator_config(o.coordinator_config), tcfg)
         self.student = student
         self.fallback = StateFallback(load_estimator_config(), robot=self.sim.robot_cfg) if o.state_stalls else None
+        self._stand = hold_targets(load_joint_hold_config(), self.sim.robot_cfg)
         self.reset()
 
     # -- episode ---------------------------------------------------------------------------
@@ -214,6 +220,7 @@ class FastLoop:
         if self.coordinator is not None:
             self.coordinator.reset()
         self.tick = 0
+        self.stopped_at: float | None = None    # the attitude went stale: the stand pose from then on
         self._default_ref = DefaultReference(self.opts.vx_ref, self.opts.wz_ref, self.opts.vx_ramp_s)
         self._ref = self._default_ref.at(0.0)
         self._e_ref = self._ref              # the reference the sensing node has when it computes e
@@ -312,9 +319,20 @@ class FastLoop:
                           source=source, reason=reason, certified=certified, vx_ref=vx, wz_ref=wz, power_w=power,
                           decision=decision)
 
-    def stalled(self, t: float) -> bool:
-        """True on a tick inside one of ``state_stalls`` (the estimator's output withheld)."""
-        return any(t0 - 1e-9 <= t < t0 + dur - 1e-9 for t0, dur in self.opts.state_stalls)
+    def stalled(self, t: float, windows: tuple[tuple[float, float], ...] | None = None) -> bool:
+        """True at a time inside one of ``windows`` (default ``state_stalls``)."""
+        windows = self.opts.state_stalls if windows is None else windows
+        return any(t0 - 1e-9 <= t < t0 + dur - 1e-9 for t0, dur in windows)
+
+    def act_stopped(self, sensed: Sensed) -> TickRecord:
+        """A tick after the attitude went stale: the stand pose on four feet (joint PD), nothing else asked."""
+        h = self._stand
+        self.sim.submit_command(list(h.names), h.q, h.dq, h.kp, h.kd, h.tau_ff)
+        power = self._advance()
+        self.tick += 1
+        return TickRecord(tick=sensed.tick, t=sensed.t, s=sensed.state.s, e=sensed.e, obs=sensed.obs,
+                          applied=np.zeros(6), source="model", reason="attitude_stale", certified=False,
+                          vx_ref=0.0, wz_ref=0.0, power_w=power)
 
     def act_without_state(self, sensed: Sensed) -> TickRecord:
         """A tick of a stalled estimator: the leg controller alone, the model acceleration on its
@@ -335,6 +353,10 @@ class FastLoop:
     def step(self) -> TickRecord:
         """One control tick (sense, plan, decide, act) and the physics steps up to the next one."""
         sensed = self.sense()
+        if self.stopped_at is None and self.opts.state_source == "estimator" and self.estimator.attitude_stale(sensed.t):
+            self.stopped_at = sensed.t
+        if self.stopped_at is not None:
+            return self.act_stopped(sensed)
         if self.fallback is not None:
             self.fallback.joints(sensed.t, sensed.q, sensed.dq, sensed.contacts)
             if self.stalled(sensed.t):
@@ -352,9 +374,11 @@ class FastLoop:
             sim.step(1)
             if self.opts.state_source == "estimator" and sim.physics_steps % self._n_imu == 0:
                 imu = sim.imu()
-                self.estimator.predict(wire_time(imu.stamp), imu.quat_wxyz, imu.gyro, imu.acc)
-                if self.fallback is not None:
-                    self.fallback.imu(wire_time(imu.stamp), imu.quat_wxyz, imu.gyro, imu.acc)
+                stamp = wire_time(imu.stamp)
+                if not (self.opts.imu_outages and self.stalled(stamp, self.opts.imu_outages)):
+                    self.estimator.predict(stamp, imu.quat_wxyz, imu.gyro, imu.acc)
+                    if self.fallback is not None:
+                        self.fallback.imu(stamp, imu.quat_wxyz, imu.gyro, imu.acc)
             qd, tau = sim.joint_velocity_torque()
             p += float(motor_power_samples(tau, qd))
         return p / n

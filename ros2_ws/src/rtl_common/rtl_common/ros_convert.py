@@ -43,6 +43,15 @@ def accel_stamped(a: np.ndarray, t: float, frame: str = "base_link") -> AccelSta
     return msg
 
 
+ATTITUDE_STALE_INDEX = 21   # /state/odom pose covariance (roll, roll): -1 = the attitude is stale (no IMU)
+
+
+def attitude_stale(msg: Odometry) -> bool:
+    """True when the estimator flagged this odometry's attitude stale (a negative roll variance)."""
+    cov = msg.pose.covariance
+    return len(cov) > ATTITUDE_STALE_INDEX and float(cov[ATTITUDE_STALE_INDEX]) < 0.0
+
+
 def odom_arrays(msg: Odometry) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(position (3) m, quat_wxyz (4), v_world (3) m/s, w_body (3) rad/s) from an Odometry whose
     twist is in the child (base) frame, as REP-105 and nav_msgs say."""

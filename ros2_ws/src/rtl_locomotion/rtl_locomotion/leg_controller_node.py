@@ -14,7 +14,9 @@ acceleration is used instead and the reason is reported in the diagnostics and l
 state estimate does not come within ``state_wait_s`` (a stalled estimator) runs with the model
 acceleration on the node's own ``StateFallback`` (``state_missing``): a copy of the estimator's
 filter (``estimator_config``) fed with `/imu` and the joints, anchored to every estimate that came,
-so the legs keep stepping on a fresh attitude, velocity and height.
+so the legs keep stepping on a fresh attitude, velocity and height. An estimate whose attitude is
+flagged stale (no IMU sample for the estimator's ``imu_timeout_s``: nothing replaces the attitude)
+stops the walk: the stand pose on four feet, latched until re-armed, logged as an error.
 
 Until armed (parameter ``armed``, service `/locomotion/arm`, std_srvs/SetBool) it holds the
 joints at the stand pose; the launcher arms it once the graph passes its health check.
@@ -38,7 +40,8 @@ from std_srvs.srv import SetBool  # noqa: E402
 
 from rtl_common.config import ConfigError  # noqa: E402
 from rtl_common.ros import graph_qos, run_node  # noqa: E402
-from rtl_common.ros_convert import accel_stamped, accel_to_array, odom_arrays, seconds_of, stamp_of  # noqa: E402
+from rtl_common.ros_convert import (accel_stamped, accel_to_array, attitude_stale, odom_arrays,  # noqa: E402
+                                    seconds_of, stamp_of)
 from rtl_common.sync import TickGate  # noqa: E402
 from rtl_common.tracking import DefaultReference  # noqa: E402
 from rtl_interfaces.msg import FootContacts, JointCommands  # noqa: E402
@@ -94,6 +97,7 @@ class LegControllerNode(Node):
                              optional=[] if self.wait_for_reference else ["reference"])
         self.core = TickGate(["joints", "contacts"])
         self.state_missing = 0
+        self.stopped_at: float | None = None     # sim time the attitude went stale (latched until re-armed)
         self._pending_since: float | None = None
         self._last_warn = -1e9
         self.ticks = 0
@@ -118,9 +122,10 @@ class LegControllerNode(Node):
 
     def on_arm(self, req: SetBool.Request, res: SetBool.Response) -> SetBool.Response:
         """Arm (walk) or disarm (joint hold at the stand pose)."""
-        if req.data and not self.armed:
+        if req.data and (not self.armed or self.stopped_at is not None):   # also lifts a stop
             self.controller.reset()
             self.fallback.reset()
+            self.stopped_at = None
         self.armed = bool(req.data)
         self.get_logger().info("armed: walking" if self.armed else "disarmed: joint hold at the stand pose")
         res.success, res.message = True, "armed" if self.armed else "disarmed"
@@ -195,6 +200,13 @@ class LegControllerNode(Node):
         joints: JointState = inputs["joints"]
         contacts: FootContacts = inputs["contacts"]
         if inputs["state"] is None:               # armed before any estimate: hold the stand pose
+            self.tick_standing(t)
+            return
+        if self.stopped_at is None and not inputs.get("state_missing") and attitude_stale(inputs["state"]):
+            self.stopped_at = t
+            self.get_logger().error(f"IMU lost at t={t:.2f}: the estimate's attitude is stale; stopped on four feet "
+                                    "(stand pose) until re-armed")
+        if self.stopped_at is not None:           # latched until re-armed
             self.tick_standing(t)
             return
         stale = bool(inputs.get("state_missing"))

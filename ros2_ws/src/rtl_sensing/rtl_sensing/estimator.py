@@ -19,7 +19,9 @@ REFERENCE.md §7. Filter state ``x = [vx, vy, vz, h]``: base linear velocity in 
   ``H = I``; ``R_meas = r_scale diag(r_diag)``. Legs whose velocity is farther than
   ``leg_outlier_mps`` from the stance legs' median are dropped (slipping / just-landed feet).
 - Orientation is the IMU quaternion; angular velocity is the gyro. Position: ``x, y``
-  integrated from the filtered velocity (drifts; there is no absolute fix), ``z = h``.
+  integrated from the filtered velocity (drifts; there is no absolute fix), ``z = h``. With no IMU
+  sample for more than ``imu_timeout_s`` the estimate is ``attitude_stale`` (nothing replaces the
+  attitude: a trot stands on two feet), and the legs stop on four feet.
 
 Bad input: a non-finite or zero-norm IMU sample, or one that does not advance time, is skipped
 and counted; a non-finite joint sample is skipped and counted; no stance feet -> predict only
@@ -68,6 +70,9 @@ class EstimatorConfig:
     leg_outlier_mps: float = spec(0.5, gt=0.0, le=10.0,
                                   doc="drop a stance leg whose velocity is this far from the median, m/s")
     desired_height: float = spec(0.30, gt=0.0, le=1.0, doc="h in s_d, m")
+    imu_timeout_s: float = spec(0.25, ge=0.0, le=10.0,
+                                doc="s without an IMU sample (after the first) before the attitude is stale: "
+                                    "the estimate says so and the legs stop on four feet; 0: never")
 
 
 def load_estimator_config(path: str | Path | None = None, overrides: dict | None = None) -> EstimatorConfig:
@@ -136,6 +141,7 @@ class StateEstimate:
     covariance: np.ndarray       # (4, 4) of [vx, vy, vz, h]
     n_stance: int                # stance legs used in the last correction
     initialised: bool            # a leg measurement has been fused
+    attitude_stale: bool = False  # no IMU sample for more than imu_timeout_s: orientation and rates frozen
 
     @property
     def s(self) -> np.ndarray:
@@ -327,6 +333,17 @@ class StateEstimator:
         return True
 
     # -- output ---------------------------------------------------------------------------
+    def imu_age(self, stamp: float) -> float:
+        """Sim seconds from the newest IMU sample to ``stamp`` (inf before the first one)."""
+        return math.inf if self.stamp_imu is None else float(stamp) - self.stamp_imu
+
+    def attitude_stale(self, stamp: float | None = None) -> bool:
+        """True when the newest IMU sample is more than ``imu_timeout_s`` older than ``stamp`` (default:
+        the newest sample of any kind), after a first one: the orientation and rates are frozen."""
+        limit = self.cfg.imu_timeout_s
+        stamp = self.stamp if stamp is None else stamp
+        return limit > 0.0 and self.stamp_imu is not None and self.imu_age(stamp) > limit + 1e-9
+
     def estimate(self) -> StateEstimate:
         h = float(self.x[3])
         return StateEstimate(
@@ -340,4 +357,5 @@ class StateEstimator:
             covariance=self.P.copy(),
             n_stance=self.n_stance,
             initialised=self.initialised,
+            attitude_stale=self.attitude_stale(),
         )

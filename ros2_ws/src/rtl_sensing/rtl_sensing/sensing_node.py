@@ -5,7 +5,9 @@ correction, made once the IMU sample of the same stamp is in while the IMU is li
 ``imu_wait_s``: 0.05 s, or 1 s with ``mode: lockstep``; ``imu_hz`` should be a multiple of the
 control rate), `/nav/reference` (the desired state), `/camera/points`. Publishes, once per joint
 state (the control rate) and stamped like it, `/state/odom` (nav_msgs/Odometry in `odom`;
-x, y integrated, **z = estimated height above the ground** under the robot; twist in `base_link`)
+x, y integrated, **z = estimated height above the ground** under the robot; twist in `base_link`;
+pose covariance entry 21, the roll variance, is -1 while the attitude is stale: no IMU sample for
+the estimator's ``imu_timeout_s``)
 and `/state/error` (rtl_interfaces/TrackingError: s, s_d, e = s - s_d; without a reference the
 desired vx is ``default_vx``, ramped in over the first ``default_vx_ramp_s`` s of sim time, exactly
 as the leg controller does); and per cloud
@@ -28,7 +30,8 @@ from sensor_msgs.msg import Imu, JointState, PointCloud2  # noqa: E402
 
 from rtl_common.config import ConfigError  # noqa: E402
 from rtl_common.ros import graph_qos, run_node  # noqa: E402
-from rtl_common.ros_convert import cloud_to_points, odometry, points_to_cloud, seconds_of, stamp_of  # noqa: E402
+from rtl_common.ros_convert import (ATTITUDE_STALE_INDEX, cloud_to_points, odometry, points_to_cloud,  # noqa: E402
+                                    seconds_of, stamp_of)
 from rtl_common.sync import TickGate  # noqa: E402
 from rtl_common.tracking import DefaultReference  # noqa: E402
 from rtl_interfaces.msg import FootContacts, TrackingError  # noqa: E402
@@ -128,6 +131,12 @@ class SensingNode(Node):
         cov = np.zeros((6, 6))
         cov[:3, :3] = est.covariance[:3, :3]
         odom.twist.covariance = cov.ravel().tolist()
+        if est.attitude_stale:               # orientation unknown (a negative variance), as sensor_msgs/Imu says it
+            pose_cov = [0.0] * 36
+            pose_cov[ATTITUDE_STALE_INDEX] = -1.0
+            odom.pose.covariance = pose_cov
+            self._log_throttled(f"no IMU sample for {self.estimator.imu_age(t):.2f} s at t={t:.2f}: the attitude "
+                                "is stale (flagged in /state/odom)")
         self.pub_odom.publish(odom)
         err = TrackingError(s=est.s.tolist(), s_d=s_d.tolist(), e=e.tolist())
         err.header.stamp = stamp_of(t)

@@ -13,3 +13,6 @@ max_dt: 0.05                  # s, a longer gap between IMU samples is integrate
 min_stance_legs: 1            # feet in contact needed to correct; fewer -> predict only
 leg_outlier_mps: 0.5          # m/s, with >= 3 stance legs drop a leg this far from their median velocity
 desired_height: 0.30          # m, h of the desired state s_d (REFERENCE.md §1)
+imu_timeout_s: 0.25           # s without an IMU sample: the attitude is stale (flagged in /state/odom) and the
+                              # legs stop on four feet until re-armed; 0 = never. A lost IMU fell on 8 of 8 seeds
+                              # within 2 s while walking; stopped, 0 of 8 (docs/safety.md)
