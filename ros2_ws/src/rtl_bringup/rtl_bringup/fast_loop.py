@@ -49,12 +49,16 @@ from rtl_navigation.nav_config import load_navigation_config
 from rtl_navigation.navigator import Navigator
 from rtl_sensing.cloud import CloudProcessor, load_cloud_config
 from rtl_sensing.estimator import StateEstimator, load_estimator_config
-from rtl_sim_bridge.go2_model import JOINT_NAMES
 from rtl_sim_bridge.sim_config import load_sim_config
 from rtl_sim_bridge.simulator import Simulator
 from rtl_sim_bridge.world import load_world_config
 
 STATE_SOURCES = ("estimator", "ground_truth")
+
+
+def _inside(t: float, windows: tuple[tuple[float, float], ...]) -> bool:
+    """True when ``t`` (s) lies in one of the ``(start, duration)`` windows."""
+    return any(t0 - 1e-9 <= t < t0 + dur - 1e-9 for t0, dur in windows)
 
 
 class Student(Protocol):
@@ -296,7 +300,7 @@ class FastLoop:
 
     def act(self, sensed: Sensed, proposal: np.ndarray | None) -> TickRecord:
         """The second half: teacher and coordinator decide on ``proposal``, the legs act, physics runs."""
-        sim, k, t, state, e = self.sim, sensed.tick, sensed.t, sensed.state, sensed.e
+        k, t, state, e = sensed.tick, sensed.t, sensed.state, sensed.e
         s = state.s
         vx, wz = self._ref
         decision = None
@@ -311,41 +315,40 @@ class FastLoop:
             source, reason, certified = ("student", "no_teacher", False) if proposal is not None else \
                 ("model", "no_action", False)
         targets, _diag = self.ctrl.step(t, state, sensed.q, sensed.dq, sensed.contacts, action, vx, wz)
-        sim.submit_command(list(JOINT_NAMES), targets.q, targets.dq, targets.kp, targets.kd, targets.tau_ff)
-        power = self._advance()
+        power = self._command(targets)
         self._e_ref = self._ref
-        self.tick += 1
         return TickRecord(tick=k, t=t, s=s, e=e, obs=sensed.obs, applied=np.asarray(_diag["a_desired"], float).copy(),
                           source=source, reason=reason, certified=certified, vx_ref=vx, wz_ref=wz, power_w=power,
                           decision=decision)
 
-    def stalled(self, t: float, windows: tuple[tuple[float, float], ...] | None = None) -> bool:
-        """True at a time inside one of ``windows`` (default ``state_stalls``)."""
-        windows = self.opts.state_stalls if windows is None else windows
-        return any(t0 - 1e-9 <= t < t0 + dur - 1e-9 for t0, dur in windows)
+    def stalled(self, t: float) -> bool:
+        """True on a tick inside one of ``state_stalls`` (the estimator's output withheld)."""
+        return _inside(t, self.opts.state_stalls)
+
+    def _command(self, targets: Any) -> float:
+        """Send joint targets, run physics to the next tick; the mean motor power (W)."""
+        self.sim.submit_command(list(targets.names), targets.q, targets.dq, targets.kp, targets.kd, targets.tau_ff)
+        power = self._advance()
+        self.tick += 1
+        return power
 
     def act_stopped(self, sensed: Sensed) -> TickRecord:
         """A tick after the attitude went stale: the stand pose on four feet (joint PD), nothing else asked."""
-        h = self._stand
-        self.sim.submit_command(list(h.names), h.q, h.dq, h.kp, h.kd, h.tau_ff)
-        power = self._advance()
-        self.tick += 1
+        power = self._command(self._stand)
         return TickRecord(tick=sensed.tick, t=sensed.t, s=sensed.state.s, e=sensed.e, obs=sensed.obs,
                           applied=np.zeros(6), source="model", reason="attitude_stale", certified=False,
                           vx_ref=0.0, wz_ref=0.0, power_w=power)
 
     def act_without_state(self, sensed: Sensed) -> TickRecord:
         """A tick of a stalled estimator: the leg controller alone, the model acceleration on its
-        fallback state (the last estimate's when it has none), nothing to the teacher or the coordinator."""
+        fallback state, nothing to the teacher or the coordinator."""
         assert self.fallback is not None
         state = self.fallback.state(sensed.t)
         assert state is not None, "a stall starts after the first tick (checked in __init__)"
         vx, wz = self._ref
         action = self.ctrl.model_action(state, vx, wz)
         targets, diag = self.ctrl.step(sensed.t, state, sensed.q, sensed.dq, sensed.contacts, action, vx, wz)
-        self.sim.submit_command(list(JOINT_NAMES), targets.q, targets.dq, targets.kp, targets.kd, targets.tau_ff)
-        power = self._advance()
-        self.tick += 1
+        power = self._command(targets)
         return TickRecord(tick=sensed.tick, t=sensed.t, s=state.s, e=sensed.e, obs=sensed.obs,
                           applied=np.asarray(diag["a_desired"], float).copy(), source="model", reason="state_missing",
                           certified=False, vx_ref=vx, wz_ref=wz, power_w=power)
@@ -375,7 +378,7 @@ class FastLoop:
             if self.opts.state_source == "estimator" and sim.physics_steps % self._n_imu == 0:
                 imu = sim.imu()
                 stamp = wire_time(imu.stamp)
-                if not (self.opts.imu_outages and self.stalled(stamp, self.opts.imu_outages)):
+                if not (self.opts.imu_outages and _inside(stamp, self.opts.imu_outages)):
                     self.estimator.predict(stamp, imu.quat_wxyz, imu.gyro, imu.acc)
                     if self.fallback is not None:
                         self.fallback.imu(stamp, imu.quat_wxyz, imu.gyro, imu.acc)
