@@ -23,13 +23,17 @@ IMU = "sensor_msgs/msg/Imu"
 
 
 def test_estimator_stalls_for_half_a_second(tmp_path: Path) -> None:
+    # later than FAULT_AT_S: the leg controller must be armed (walking) when the stall comes, and a slow
+    # start has armed as late as 7.8 s (a stall before arming meets the stand pose, not the fallback)
+    stall_at = FAULT_AT_S + 2.0
     prof = base_profile()
     add_relay(prof, "sensing", [("/state/error", ERROR), ("/state/odom", ODOM)],
-              {"kind": "drop", "start_s": FAULT_AT_S, "duration_s": 0.5})
+              {"kind": "drop", "start_s": stall_at, "duration_s": 0.5})
     run = launch(tmp_path, prof)
     assert run.rc == 0, run.tail()
+    assert run.armed_at < stall_at, (run.armed_at, run.tail())
     rb = read_run(run.bag)
-    assert_common(run, rb, FAULT_AT_S, ("state_gap",), status_gap_s=0.5)
+    assert_common(run, rb, stall_at, ("state_gap",), status_gap_s=0.5)
     assert "no state estimate for t=" in run.out            # the leg controller stepped on without one,
     assert "model acceleration on the fallback state" in run.out   # on its own state (IMU, legs)
 
