@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
 from rtl_bringup.cli import main as rtl
@@ -38,6 +39,14 @@ def test_trace_has_every_tick(tmp_path) -> None:  # noqa: ANN001
     assert sources <= {"student", "teacher", "standstill"} and "teacher" in sources
     assert all(abs(float(row["a_wx"])) <= 20.0 and 0.1 < float(row["true_height"]) < 0.5 for row in rows)
     assert max(abs(float(row["e_roll"])) for row in rows) == pytest.approx(r.max_roll, abs=1e-3)
+    # the walking layer's columns: feet as 0/1 strings, torques and moments in N m
+    assert all(len(row[k]) == 4 and set(row[k]) <= {"0", "1"} for row in rows for k in ("loaded", "contacts"))
+    hips = [float(row["swing_hip_torque"]) for row in rows]
+    assert all(h == 0.0 for h, row in zip(hips, rows) if row["loaded"] == "1111")    # no leg swings
+    assert max(abs(h) for h in hips) > 1.0
+    for k in ("true_roll_rate", "qp_roll_moment", "foot_roll_moment"):
+        assert all(np.isfinite(float(row[k])) for row in rows)
+    assert all(float(row["qp_roll_moment"]) == 0.0 for row in rows if row["loaded"] == "0000")
 
 
 def test_leaving_S_after_a_patch_start_fails_the_run() -> None:

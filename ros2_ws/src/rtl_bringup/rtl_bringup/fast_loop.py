@@ -111,6 +111,16 @@ class TickRecord:
 
 
 @dataclass
+class LegTick:
+    """The leg controller's last tick, for diagnostics: its joint targets and diagnostics, the joints it read."""
+
+    targets: Any                 # JointTargets
+    diag: dict[str, Any]         # LegController.step's diagnostics (stance mask, the QP's result, ...)
+    q: np.ndarray                # (12,) measured joint angles, rad
+    dq: np.ndarray               # (12,) rad/s
+
+
+@dataclass
 class Sensed:
     """The first half of a tick (:meth:`FastLoop.sense`): what the student's observation is made of."""
 
@@ -224,6 +234,7 @@ class FastLoop:
         if self.coordinator is not None:
             self.coordinator.reset()
         self.tick = 0
+        self.last_leg: LegTick | None = None       # the leg controller's last tick (diagnostics)
         self.stopped_at: float | None = None    # the attitude went stale: the stand pose from then on
         self._default_ref = DefaultReference(self.opts.vx_ref, self.opts.wz_ref, self.opts.vx_ramp_s)
         self._ref = self._default_ref.at(0.0)
@@ -315,6 +326,7 @@ class FastLoop:
             source, reason, certified = ("student", "no_teacher", False) if proposal is not None else \
                 ("model", "no_action", False)
         targets, _diag = self.ctrl.step(t, state, sensed.q, sensed.dq, sensed.contacts, action, vx, wz)
+        self.last_leg = LegTick(targets, _diag, sensed.q, sensed.dq)
         power = self._command(targets)
         self._e_ref = self._ref
         return TickRecord(tick=k, t=t, s=s, e=e, obs=sensed.obs, applied=np.asarray(_diag["a_desired"], float).copy(),
@@ -335,6 +347,7 @@ class FastLoop:
     def act_stopped(self, sensed: Sensed) -> TickRecord:
         """A tick after the attitude went stale: the stand pose on four feet (joint PD), nothing else asked."""
         power = self._command(self._stand)
+        self.last_leg = None
         return TickRecord(tick=sensed.tick, t=sensed.t, s=sensed.state.s, e=sensed.e, obs=sensed.obs,
                           applied=np.zeros(6), source="model", reason="attitude_stale", certified=False,
                           vx_ref=0.0, wz_ref=0.0, power_w=power)
@@ -348,6 +361,7 @@ class FastLoop:
         vx, wz = self._ref
         action = self.ctrl.model_action(state, vx, wz)
         targets, diag = self.ctrl.step(sensed.t, state, sensed.q, sensed.dq, sensed.contacts, action, vx, wz)
+        self.last_leg = LegTick(targets, diag, sensed.q, sensed.dq)
         power = self._command(targets)
         return TickRecord(tick=sensed.tick, t=sensed.t, s=state.s, e=sensed.e, obs=sensed.obs,
                           applied=np.asarray(diag["a_desired"], float).copy(), source="model", reason="state_missing",

@@ -17,7 +17,9 @@ here is what the graph would do with the same seed, in lockstep.
 
 ``--trace DIR`` writes every run's ticks to ``DIR/<student>-seed<N>.csv`` (``TRACE_COLUMNS``): who
 acted and why, the certificate, ``e``, the applied action and the true base height, to look at a
-fall tick by tick.
+fall tick by tick; and the walking layer's side of a roll (``_roll_diagnostics``): the true roll rate,
+the loaded and the touching feet, the swing hips' torque, and the roll moment the stance QP asked of
+the feet against the one they delivered.
 """
 from __future__ import annotations
 
@@ -35,12 +37,14 @@ import numpy as np
 import yaml
 
 from rtl_locomotion.scripted_student import KINDS
+from rtl_common.geometry import quat_to_matrix
 from rtl_locomotion.teacher_model import REGION_OUTSIDE
 
 STUDENTS = ("none",) + KINDS          # none: the teacher alone (no student publishes)
 TRACE_COLUMNS = (("t", "source", "reason", "certified", "teacher_level")
                  + tuple(f"e_{n}" for n in ("h", "roll", "pitch", "yaw", "vx", "vy", "vz", "wx", "wy", "wz"))
-                 + tuple(f"a_{n}" for n in ("vx", "vy", "vz", "wx", "wy", "wz")) + ("true_height",))
+                 + tuple(f"a_{n}" for n in ("vx", "vy", "vz", "wx", "wy", "wz")) + ("true_height",)
+                 + ("true_roll_rate", "loaded", "contacts", "swing_hip_torque", "qp_roll_moment", "foot_roll_moment"))
 
 
 @dataclass
@@ -104,6 +108,30 @@ class _Scripted:
         return self.script.action(t)
 
 
+def _roll_diagnostics(loop: Any, gt: Any) -> list[Any]:  # noqa: ANN401 - FastLoop, GroundTruth
+    """The trace's walking-layer columns for the tick just run (``TRACE_COLUMNS``, from ``true_roll_rate``).
+
+    The true roll rate (rad/s) and the feet's contact forces (``Simulator.foot_wrench``) are read at the
+    tick's end; the rest is the leg controller's tick: the loaded (stance QP) and the touching feet
+    (FR FL RR RL, 1/0), the sum of the unloaded legs' hip-abduction PD torques at the tick's start
+    (N m, on the legs: the base gets the opposite, about its x axis), and the moments about the body x
+    axis (N m) that the stance QP asked of the feet and that the feet delivered."""
+    leg = loop.last_leg
+    if leg is None:
+        return [round(float(gt.ang_vel_body[0]), 3), "", "", "", "", ""]
+    diag, tg = leg.diag, leg.targets
+    loaded = np.asarray(diag["stance_mask"], dtype=bool)
+    hips = slice(0, 12, 3)
+    hip_pd = (tg.kp * (tg.q - leg.q) + tg.kd * (tg.dq - leg.dq) + tg.tau_ff)[hips]
+    x_axis = quat_to_matrix(gt.quat_wxyz)[:, 0]
+    stance = loop.ctrl.last_stance
+    contacts = loop.sim.foot_contacts()[0]
+    return [round(float(gt.ang_vel_body[0]), 3), "".join("1" if v else "0" for v in loaded),
+            "".join("1" if v else "0" for v in contacts), round(float(hip_pd[~loaded].sum()), 3),
+            round(float(x_axis @ stance.wrench_achieved[3:]), 3) if stance is not None else "",
+            round(float(x_axis @ loop.sim.foot_wrench()[3:]), 3)]
+
+
 def stress_run(student: str, seed: int, opts: StressOptions) -> StressResult:
     """Run one student on one seed (see the module docstring)."""
     from rtl_bringup.fast_loop import FastLoop, LoopOptions
@@ -127,9 +155,10 @@ def stress_run(student: str, seed: int, opts: StressOptions) -> StressResult:
         if sets is not None and sets.region(e) == REGION_OUTSIDE and not (d is not None and d.new_patch):
             late[0] += 1
         if opts.trace_dir:
+            gt = loop.sim.ground_truth()
             rows.append([round(rec.t, 3), rec.source, rec.reason, int(rec.certified),
                          d.teacher_level if d is not None else "", *np.round(e, 5), *np.round(rec.applied, 4),
-                         round(float(loop.sim.ground_truth().height), 4)])
+                         round(float(gt.height), 4), *_roll_diagnostics(loop, gt)])
 
     try:
         w0 = time.perf_counter()

@@ -231,6 +231,27 @@ class Simulator:
                     force[k] += abs(wrench[0])
         return force > self.cfg.contact_force_threshold_n, force
 
+    def foot_wrench(self) -> np.ndarray:
+        """Privileged (diagnostics): the ground's contact forces on the feet, summed (6,), world frame: the
+        force (N) and its moment (N m) about the robot's centre of mass (legs included). What the stance
+        forces really deliver, to compare with the stance QP's wrench."""
+        d, m = self.data, self.model
+        com = d.subtree_com[self._base]
+        out = np.zeros(6)
+        wrench = np.zeros(6)
+        feet = set(self._foot_geoms.tolist())
+        for i in range(d.ncon):
+            con = d.contact[i]
+            if con.geom1 not in feet and con.geom2 not in feet:
+                continue
+            mujoco.mj_contactForce(m, d, i, wrench)
+            force = con.frame.reshape(3, 3).T @ wrench[:3]     # on geom2, from geom1, world frame
+            if con.geom1 in feet:
+                force = -force
+            out[:3] += force
+            out[3:] += np.cross(con.pos - com, force)
+        return out
+
     def ground_truth(self) -> GroundTruth:
         d = self.data
         pos = d.qpos[0:3].copy()
