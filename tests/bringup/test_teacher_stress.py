@@ -64,3 +64,17 @@ def test_leaving_S_after_a_patch_start_fails_the_run() -> None:
 def test_bad_usage_is_refused_with_a_reason(args, msg, capsys) -> None:  # noqa: ANN001
     assert rtl(["teacher", "stress", *args]) == 2
     assert msg in capsys.readouterr().err
+
+
+def test_student_summaries_add_up_the_runs() -> None:
+    from rtl_bringup.teacher_stress import StressResult, student_summaries
+
+    def run(student: str, seed: int, fell: bool, late: int, roll: float) -> StressResult:
+        return StressResult(student, seed, fell, 3.0 if fell else None, 60.0, "4/4", 0.9, 0.95, 10, late, roll,
+                            0.2, 3.0, 10.0)
+
+    rows = [run("max_vx", 0, False, 4, 0.30), run("random", 0, True, 10, 0.95), run("max_vx", 1, True, 7, 0.90),
+            run("random", 1, False, 0, 0.15)]
+    assert student_summaries(rows) == [
+        "max_vx: 1 of 2 up; 11 ticks outside S after a patch's first; largest roll 0.60 rad on average, 0.90 at most",
+        "random: 1 of 2 up; 10 ticks outside S after a patch's first; largest roll 0.55 rad on average, 0.95 at most"]

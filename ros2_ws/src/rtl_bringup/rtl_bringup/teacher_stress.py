@@ -225,11 +225,26 @@ def run(opts: StressOptions, jobs: int = 1, out=None) -> list[StressResult]:  # 
                 print(format_row(results[-1]), file=out, flush=True)
     order = {p: i for i, p in enumerate(pairs)}
     results.sort(key=lambda r: order[(r.student, r.seed)])
+    for line in student_summaries(results):
+        print(line, file=out)
     falls = sum(r.fell for r in results)
     late = sum(r.outside_S_late > 0 for r in results)
     print(f"{len(results) - falls} of {len(results)} runs stayed up; {late} left S after a patch's first tick",
           file=out, flush=True)
     return results
+
+
+def student_summaries(results: list[StressResult]) -> list[str]:
+    """One line per student, for comparing configurations: runs up, the ticks outside S after a
+    patch's first summed over the runs, and the largest roll (mean over the runs, and the largest)."""
+    lines = []
+    for student in dict.fromkeys(r.student for r in results):
+        rs = [r for r in results if r.student == student]
+        up = sum(not r.fell for r in rs)
+        rolls = [r.max_roll for r in rs]
+        lines.append(f"{student}: {up} of {len(rs)} up; {sum(r.outside_S_late for r in rs)} ticks outside S after a "
+                     f"patch's first; largest roll {sum(rolls) / len(rolls):.2f} rad on average, {max(rolls):.2f} at most")
+    return lines
 
 
 def _overrides(items: list[str]) -> dict[str, Any]:
