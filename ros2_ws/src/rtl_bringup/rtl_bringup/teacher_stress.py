@@ -7,7 +7,8 @@ coordinator on, for a fixed sim time per world seed. Per run it reports whether 
 teacher's share of the ticks and the certified share of those, the patches, the ticks on which ``e`` was
 outside S other than a patch's first tick (the criterion allows only that one), and the largest roll,
 pitch and roll/pitch rate (``--json`` adds the student's ticks clipped to a reduced authority and the
-lowest authority, ``student_authority`` in the ``wild`` profile). Exit code 0 when no run fell and no run left S late, 1 otherwise, 2 on bad
+lowest authority, ``student_authority`` in the ``wild`` profile); a line per student then sums the runs
+up (:func:`student_summaries`). Exit code 0 when no run fell and no run left S late, 1 otherwise, 2 on bad
 usage. The same objects as the node graph (the fast loop's equivalence test checks that), so a run
 here is what the graph would do with the same seed, in lockstep.
 
