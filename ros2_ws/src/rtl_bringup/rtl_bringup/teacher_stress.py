@@ -37,8 +37,8 @@ from typing import Any
 import numpy as np
 import yaml
 
-from rtl_locomotion.scripted_student import KINDS
 from rtl_common.geometry import quat_to_matrix
+from rtl_locomotion.scripted_student import KINDS
 from rtl_locomotion.teacher_model import REGION_OUTSIDE
 
 STUDENTS = ("none",) + KINDS          # none: the teacher alone (no student publishes)
@@ -112,11 +112,12 @@ class _Scripted:
 def _roll_diagnostics(loop: Any, gt: Any) -> list[Any]:  # noqa: ANN401 - FastLoop, GroundTruth
     """The trace's walking-layer columns for the tick just run (``TRACE_COLUMNS``, from ``true_roll_rate``).
 
-    The true roll rate (rad/s) and the feet's contact forces (``Simulator.foot_wrench``) are read at the
-    tick's end; the rest is the leg controller's tick: the loaded (stance QP) and the touching feet
-    (FR FL RR RL, 1/0), the sum of the unloaded legs' hip-abduction PD torques at the tick's start
-    (N m, on the legs: the base gets the opposite, about its x axis), and the moments about the body x
-    axis (N m) that the stance QP asked of the feet and that the feet delivered."""
+    Read at the tick's end, from the simulator: the true roll rate (rad/s), the touching feet and the
+    feet's contact forces (``Simulator.foot_wrench``). From the leg controller's tick: the loaded feet
+    (stance QP) and the sum of the unloaded legs' hip-abduction PD torques at the tick's start (N m, on
+    the legs: the base gets the opposite, about its x axis). Feet are FR FL RR RL as 1/0; the two
+    moments (N m) are about the true body x axis: what the stance QP asked of the feet, and what the
+    feet delivered."""
     leg = loop.last_leg
     if leg is None:
         return [round(float(gt.ang_vel_body[0]), 3), "", "", "", "", ""]
