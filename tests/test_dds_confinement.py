@@ -41,24 +41,46 @@ def test_missing_opt_in_profile_is_an_error() -> None:
         dds.confine({"RTL_DDS_PROFILE": "/nonexistent/profile.xml"})
 
 
-def _udp_sockets_of(pid: int) -> list[tuple[str, int]]:
-    """(local address, port) of every UDP socket the process holds, from /proc."""
-    inodes = set()
+def _socket_fds_of(pid: int) -> dict[str, int]:
+    """Socket inode -> file descriptor number, for every socket the process holds."""
+    fds = {}
     for fd in Path(f"/proc/{pid}/fd").iterdir():
         try:
             target = os.readlink(fd)
         except OSError:
             continue
         if target.startswith("socket:["):
-            inodes.add(target[8:-1])
+            fds[target[8:-1]] = int(fd.name)
+    return fds
+
+
+def _udp_sockets_of(pid: int, with_fd: bool = False) -> list[tuple]:
+    """(local address, port[, fd]) of every UDP socket the process holds, from /proc."""
+    fds = _socket_fds_of(pid)
     out = []
     for line in Path(f"/proc/{pid}/net/udp").read_text().splitlines()[1:]:
         parts = line.split()
-        if parts[9] in inodes:
+        if parts[9] in fds:
             hexaddr, hexport = parts[1].split(":")
             addr = socket.inet_ntoa(struct.pack("<I", int(hexaddr, 16)))
-            out.append((addr, int(hexport, 16)))
+            out.append((addr, int(hexport, 16), fds[parts[9]]) if with_fd else (addr, int(hexport, 16)))
     return out
+
+
+def _receive_buffer_of(pid: int, fd: int) -> int:
+    """SO_RCVBUF (bytes, as the kernel reports it: twice what was set) of another process's socket,
+    through pidfd_getfd (Linux >= 5.6; syscall 438 on every architecture)."""
+    import ctypes
+
+    libc = ctypes.CDLL(None, use_errno=True)
+    pidfd = os.pidfd_open(pid)
+    try:
+        mine = libc.syscall(438, pidfd, fd, 0)
+        assert mine >= 0, f"pidfd_getfd: {os.strerror(ctypes.get_errno())}"
+        with socket.socket(fileno=mine) as sock:
+            return sock.getsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF)
+    finally:
+        os.close(pidfd)
 
 
 class _Sniffer:
@@ -105,8 +127,9 @@ class _Sniffer:
         self.sock.close()
 
 
-def _graph_exchange(seconds: float) -> tuple[int, list[tuple[str, int]]]:
-    """A child node (joint_hold) and this process talk over DDS; return replies and its sockets."""
+def _graph_exchange(seconds: float) -> tuple[int, list[tuple[str, int]], list[int]]:
+    """A child node (joint_hold) and this process talk over DDS; return replies, its sockets and the
+    receive buffers of its RTPS sockets."""
     from rtl_interfaces.msg import JointCommands
     from sensor_msgs.msg import JointState
 
@@ -118,13 +141,18 @@ def _graph_exchange(seconds: float) -> tuple[int, list[tuple[str, int]]]:
         while time.monotonic() < end:
             pub.publish(JointState())
             p.spin_for(0.05)
-        sockets = _udp_sockets_of(procs[0].pid)
-        return len(p.msgs["/joint_commands"]), sockets
+        pid = procs[0].pid
+        sockets = _udp_sockets_of(pid, with_fd=True)
+        buffers = [_receive_buffer_of(pid, fd) for _, port, fd in sockets if PORT_BASE <= port < PORT_BASE + 250]
+        return len(p.msgs["/joint_commands"]), [(a, port) for a, port, _ in sockets], buffers
 
 
 def test_node_sockets_are_loopback_only() -> None:
-    replies, sockets = _graph_exchange(1.0)
+    replies, sockets, buffers = _graph_exchange(1.0)
     assert replies > 5, "the nodes did not talk"
+    # the profile's socket buffers were applied (the kernel clamps them to rmem_max and reports double)
+    wanted = min(dds.UDP_BUFFER_BYTES, int(Path("/proc/sys/net/core/rmem_max").read_text()))
+    assert buffers and min(buffers) >= 2 * wanted, (buffers, wanted)
     rtps = [(a, port) for a, port in sockets if PORT_BASE <= port < PORT_BASE + 250]
     assert rtps, f"no RTPS socket found for domain {DOMAIN}: {sockets}"
     assert all(a == "127.0.0.1" for a, _ in rtps), f"RTPS ports bound off loopback: {rtps}"
@@ -135,7 +163,7 @@ def test_node_sockets_are_loopback_only() -> None:
 def test_no_dds_packet_leaves_loopback() -> None:
     ports = set(range(PORT_BASE, PORT_BASE + 250))
     with _Sniffer(ports) as sniff:
-        replies, sockets = _graph_exchange(3.0)
+        replies, sockets, _ = _graph_exchange(3.0)
         sniff.ports.update(port for _, port in sockets)
         time.sleep(0.3)
     assert replies > 20
@@ -184,6 +212,26 @@ def test_multi_host_profile_whitelists_only_the_given_addresses() -> None:
     assert _addresses_under(rtps, "p:defaultUnicastLocatorList") == ["198.18.0.1"]
     text = path.read_text()
     assert "127.0.0.1" not in text and "239.255" not in text
+
+
+def _delivery_settings(root: "object") -> tuple[int, int, int]:
+    """(UDP send buffer, UDP receive buffer, default writer heartbeat ns) of a parsed profile."""
+    udp = [d for d in root.findall(".//p:transport_descriptor", _NS) if d.findtext("p:type", namespaces=_NS) == "UDPv4"]
+    writer = [w for w in root.findall("p:data_writer", _NS) if w.get("is_default_profile") == "true"]
+    assert len(udp) == 1 and len(writer) == 1
+    beat = writer[0].find("p:times/p:heartbeatPeriod", _NS)
+    return (int(udp[0].findtext("p:sendBufferSize", namespaces=_NS)),
+            int(udp[0].findtext("p:receiveBufferSize", namespaces=_NS)),
+            int(beat.findtext("p:sec", namespaces=_NS)) * 10**9 + int(beat.findtext("p:nanosec", namespaces=_NS)))
+
+
+def test_both_profiles_repair_dropped_samples_the_same_way() -> None:
+    import xml.etree.ElementTree as ET
+
+    shipped = _delivery_settings(ET.parse(dds.LOOPBACK_PROFILE).getroot())
+    _, generated = _multi_host()
+    assert shipped == _delivery_settings(generated) == (dds.UDP_BUFFER_BYTES, dds.UDP_BUFFER_BYTES,
+                                                         dds.HEARTBEAT_PERIOD_NS)
 
 
 def test_multi_host_profile_options_and_repeat_calls() -> None:

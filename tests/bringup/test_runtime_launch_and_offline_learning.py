@@ -79,7 +79,10 @@ def _check_live_transitions(bag: Path, startup_gap: int) -> None:
         else:
             trans.append(msg)
     trans.sort(key=lambda m: seconds_of(m.header.stamp))
-    assert len(trans) > 200 and len(trans) >= len(status) - 3, (len(trans), len(status))
+    have = {round(seconds_of(m.header.stamp), 3) for m in trans}
+    missing = sorted(set(status) - have)
+    assert len(trans) > 200 and len(trans) >= len(status) - 3, (len(trans), len(status), min(status), max(status),
+                                                                min(have), max(have), missing[:40])
     early = sum(1 for m in trans if round(seconds_of(m.header.stamp), 3) < min(status))
     assert early <= startup_gap, (early, min(status))
     for i, m in enumerate(trans):

@@ -5,7 +5,8 @@ Call :func:`confine` before ``rclpy`` is imported (every entry point of the proj
 
 * ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``;
 * ``FASTRTPS_DEFAULT_PROFILES_FILE`` to the loopback-only profile shipped with this package
-  (UDPv4 whitelisted to 127.0.0.1, shared memory, no builtin multicast transports);
+  (UDPv4 whitelisted to 127.0.0.1, shared memory, no builtin multicast transports, 4 MiB UDP socket
+  buffers, reliable writers' heartbeat every 0.1 s so a dropped sample is repaired in time);
   Fast DDS 2.14 ignores the newer ``FASTDDS_DEFAULT_PROFILES_FILE`` spelling;
 * ``RMW_IMPLEMENTATION=rmw_fastrtps_cpp``;
 * ``ROS_LOG_DIR`` (rclpy needs it, or ``HOME``, to start) to ``~/.ros/log`` or a temp dir.
@@ -67,6 +68,14 @@ def _locators(tag: str, addresses: list[str], indent: str) -> str:
     return f"{indent}<{tag}>\n{inner}{indent}</{tag}>\n"
 
 
+# Both profiles (the shipped loopback XML holds the same numbers): UDP socket buffers the kernel clamps
+# to net.core.[rw]mem_max (the default 208 KiB dropped 20-159 datagrams in a 6 s runtime launch here, some
+# never repaired) and a reliable writer's heartbeat period (Fast DDS's 3 s outlasted a 100-deep history in
+# lockstep, so a dropped sample was gone; at 0.1 s the reader asks for it again in time).
+UDP_BUFFER_BYTES = 4 * 1024 * 1024
+HEARTBEAT_PERIOD_NS = 100_000_000
+
+
 def multi_host_profile(interfaces: list[str], peers: list[str], shm: bool = True) -> str:
     """Fast DDS 2.14 XML: UDPv4 on ``interfaces`` only (plus shared memory if ``shm``), builtin
     transports off, unicast-only discovery with ``peers`` and ``interfaces`` as initial peers."""
@@ -91,6 +100,8 @@ def multi_host_profile(interfaces: list[str], peers: list[str], shm: bool = True
       <maxInitialPeersRange>{MAX_PARTICIPANTS_PER_HOST}</maxInitialPeersRange>
       <interfaceWhiteList>
 {whitelist}      </interfaceWhiteList>
+      <sendBufferSize>{UDP_BUFFER_BYTES}</sendBufferSize>
+      <receiveBufferSize>{UDP_BUFFER_BYTES}</receiveBufferSize>
     </transport_descriptor>
 {shm_descriptor}  </transport_descriptors>
   <participant profile_name="rtl_multihost_participant" is_default_profile="true">
@@ -115,6 +126,14 @@ def multi_host_profile(interfaces: list[str], peers: list[str], shm: bool = True
 {_locators("defaultUnicastLocatorList", interfaces, "      ")}\
     </rtps>
   </participant>
+  <data_writer profile_name="rtl_writer" is_default_profile="true">
+    <times>
+      <heartbeatPeriod>
+        <sec>0</sec>
+        <nanosec>{HEARTBEAT_PERIOD_NS}</nanosec>
+      </heartbeatPeriod>
+    </times>
+  </data_writer>
 </profiles>
 """
 

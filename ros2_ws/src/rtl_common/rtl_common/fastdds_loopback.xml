@@ -4,6 +4,9 @@
   FASTRTPS_DEFAULT_PROFILES_FILE by rtl_common.dds). Discovery and data stay on 127.0.0.1
   (UDPv4, whitelisted) and shared memory; the builtin transports, which would multicast on
   every interface, are disabled. Announcements are frequent so discovery takes < 0.2 s.
+  UDP socket buffers are 4 MiB (the kernel clamps them to net.core.[rw]mem_max) and reliable
+  writers send a heartbeat every 0.1 s (Fast DDS's default 3 s let a dropped sample fall out of a
+  100-deep history before the reader asked for it again). rtl_common.dds holds the same numbers.
 -->
 <profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <transport_descriptors>
@@ -13,6 +16,8 @@
       <interfaceWhiteList>
         <address>127.0.0.1</address>
       </interfaceWhiteList>
+      <sendBufferSize>4194304</sendBufferSize>
+      <receiveBufferSize>4194304</receiveBufferSize>
     </transport_descriptor>
     <transport_descriptor>
       <transport_id>rtl_shm</transport_id>
@@ -60,4 +65,12 @@
       </defaultUnicastLocatorList>
     </rtps>
   </participant>
+  <data_writer profile_name="rtl_writer" is_default_profile="true">
+    <times>
+      <heartbeatPeriod>
+        <sec>0</sec>
+        <nanosec>100000000</nanosec>
+      </heartbeatPeriod>
+    </times>
+  </data_writer>
 </profiles>
