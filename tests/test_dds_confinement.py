@@ -301,3 +301,14 @@ def test_default_confinement_ignores_empty_opt_in_variables() -> None:
     dds.confine(env)
     assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
     assert Path(env["FASTRTPS_DEFAULT_PROFILES_FILE"]) == dds.LOOPBACK_PROFILE
+
+
+def test_socket_buffer_note_names_the_low_limits(tmp_path: Path) -> None:
+    (tmp_path / "rmem_max").write_text("212992\n")
+    (tmp_path / "wmem_max").write_text(f"{dds.UDP_BUFFER_BYTES}\n")
+    note = dds.socket_buffer_note(tmp_path)
+    assert note is not None and "net.core.rmem_max=212992" in note and "wmem_max" not in note
+    assert f"sudo sysctl -w net.core.rmem_max={dds.UDP_BUFFER_BYTES}" in note
+    (tmp_path / "rmem_max").write_text(f"{2 * dds.UDP_BUFFER_BYTES}\n")
+    assert dds.socket_buffer_note(tmp_path) is None                  # high enough: nothing to say
+    assert dds.socket_buffer_note(tmp_path / "missing") is None      # not Linux: nothing to say

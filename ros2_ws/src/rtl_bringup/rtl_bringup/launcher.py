@@ -24,7 +24,7 @@ from pathlib import Path
 from typing import Any
 
 from rtl_common.config import ConfigError
-from rtl_common.dds import confine
+from rtl_common.dds import confine, socket_buffer_note
 
 confine()
 
@@ -212,6 +212,9 @@ class Launch:
         p = self.profile
         self.say(f"profile {self.profile_path}: world '{p.world}' seed {p.seed}, {p.mode}, "
                  f"{len(p.nodes)} nodes, ROS_DOMAIN_ID {os.environ.get('ROS_DOMAIN_ID', '0')}")
+        note = None if os.environ.get("RTL_DDS_PROFILE") else socket_buffer_note()
+        if note:
+            self.say(note)
         self.start()
         mon = Monitor(p.health.topics)
         code = EXIT_OK

@@ -76,6 +76,25 @@ UDP_BUFFER_BYTES = 4 * 1024 * 1024
 HEARTBEAT_PERIOD_NS = 100_000_000
 
 
+def socket_buffer_note(proc_net_core: str | Path = "/proc/sys/net/core") -> str | None:
+    """One line for the user when the kernel caps UDP socket buffers below ``UDP_BUFFER_BYTES``
+    (``net.core.rmem_max`` / ``wmem_max``; 208 KiB on most Linux installs), else None. Nothing is
+    lost then (the heartbeat repairs drops), but bursts cost resends; the line says how to raise them."""
+    low = []
+    for name in ("rmem_max", "wmem_max"):
+        try:
+            value = int((Path(proc_net_core) / name).read_text().split()[0])
+        except (OSError, ValueError, IndexError):
+            continue  # not Linux, or not readable: nothing to say
+        if value < UDP_BUFFER_BYTES:
+            low.append(f"net.core.{name}={value}")
+    if not low:
+        return None
+    wanted = " ".join(f"{item.split('=')[0]}={UDP_BUFFER_BYTES}" for item in low)
+    return (f"DDS: the kernel caps UDP socket buffers ({', '.join(low)} bytes, the profile asks "
+            f"{UDP_BUFFER_BYTES}); dropped samples are resent, but to avoid the drops: sudo sysctl -w {wanted}")
+
+
 def multi_host_profile(interfaces: list[str], peers: list[str], shm: bool = True) -> str:
     """Fast DDS 2.14 XML: UDPv4 on ``interfaces`` only (plus shared memory if ``shm``), builtin
     transports off, unicast-only discovery with ``peers`` and ``interfaces`` as initial peers."""
