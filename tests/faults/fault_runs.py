@@ -69,6 +69,13 @@ def add_relay(prof: dict[str, Any], producer: str, topics: list[tuple[str, str]]
                         "fault": yaml.safe_dump(fault, default_flow_style=True).strip()}}
     idx = prof["nodes"].index(target)
     prof["nodes"].insert(idx, relay)
+    if not consumer:
+        # the health check watches the producer's own output: on a loaded machine the launch has armed
+        # after FAULT_AT_S (7.4 s), and a fault that already drops the topic must not fail the start-up
+        health = prof.setdefault("health", {}).setdefault("topics", {})
+        for topic, _ in topics:
+            if topic in health:
+                health["/fault" + topic] = health.pop(topic)
 
 
 def world_with_pushes(tmp: Path, pushes: list[dict[str, Any]]) -> str:

@@ -50,8 +50,14 @@ def test_imu_stops(tmp_path: Path) -> None:
     assert_common(run, rb, FAULT_AT_S, (), status_gap_s=0.04)
     stops = re.findall(r"IMU lost at t=([0-9.]+)", run.out)
     assert len(stops) == 1, run.tail()
-    # the last sample is the one of 6.49 s; the first tick more than 0.25 s later is flagged
-    assert FAULT_AT_S + 0.25 <= float(stops[0]) <= FAULT_AT_S + 0.25 + 0.03, stops
+    # the last sample is the one of 6.49 s; the first armed tick more than 0.25 s later is flagged. The
+    # leg controller checks only once armed, and a loaded machine has armed as late as 7.4 s: then the
+    # flag comes on its first armed tick (the launcher reads the arming time off /clock, a few ticks late)
+    due = FAULT_AT_S + 0.25
+    if run.armed_at <= due:
+        assert due <= float(stops[0]) <= due + 0.03, (stops, run.armed_at)
+    else:
+        assert abs(float(stops[0]) - run.armed_at) <= 0.1, (stops, run.armed_at)
 
 
 def test_point_cloud_stops(tmp_path: Path) -> None:
