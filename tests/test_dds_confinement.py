@@ -54,8 +54,8 @@ def _socket_fds_of(pid: int) -> dict[str, int]:
     return fds
 
 
-def _udp_sockets_of(pid: int, with_fd: bool = False) -> list[tuple]:
-    """(local address, port[, fd]) of every UDP socket the process holds, from /proc."""
+def _udp_sockets_of(pid: int) -> list[tuple[str, int, int]]:
+    """(local address, port, fd) of every UDP socket the process holds, from /proc."""
     fds = _socket_fds_of(pid)
     out = []
     for line in Path(f"/proc/{pid}/net/udp").read_text().splitlines()[1:]:
@@ -63,7 +63,7 @@ def _udp_sockets_of(pid: int, with_fd: bool = False) -> list[tuple]:
         if parts[9] in fds:
             hexaddr, hexport = parts[1].split(":")
             addr = socket.inet_ntoa(struct.pack("<I", int(hexaddr, 16)))
-            out.append((addr, int(hexport, 16), fds[parts[9]]) if with_fd else (addr, int(hexport, 16)))
+            out.append((addr, int(hexport, 16), fds[parts[9]]))
     return out
 
 
@@ -142,7 +142,7 @@ def _graph_exchange(seconds: float) -> tuple[int, list[tuple[str, int]], list[in
             pub.publish(JointState())
             p.spin_for(0.05)
         pid = procs[0].pid
-        sockets = _udp_sockets_of(pid, with_fd=True)
+        sockets = _udp_sockets_of(pid)
         buffers = [_receive_buffer_of(pid, fd) for _, port, fd in sockets if PORT_BASE <= port < PORT_BASE + 250]
         return len(p.msgs["/joint_commands"]), [(a, port) for a, port, _ in sockets], buffers
 

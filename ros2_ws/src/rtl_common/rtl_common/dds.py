@@ -80,18 +80,19 @@ def socket_buffer_note(proc_net_core: str | Path = "/proc/sys/net/core") -> str 
     """One line for the user when the kernel caps UDP socket buffers below ``UDP_BUFFER_BYTES``
     (``net.core.rmem_max`` / ``wmem_max``; 208 KiB on most Linux installs), else None. Nothing is
     lost then (the heartbeat repairs drops), but bursts cost resends; the line says how to raise them."""
-    low = []
+    low: dict[str, int] = {}
     for name in ("rmem_max", "wmem_max"):
         try:
             value = int((Path(proc_net_core) / name).read_text().split()[0])
         except (OSError, ValueError, IndexError):
             continue  # not Linux, or not readable: nothing to say
         if value < UDP_BUFFER_BYTES:
-            low.append(f"net.core.{name}={value}")
+            low[f"net.core.{name}"] = value
     if not low:
         return None
-    wanted = " ".join(f"{item.split('=')[0]}={UDP_BUFFER_BYTES}" for item in low)
-    return (f"DDS: the kernel caps UDP socket buffers ({', '.join(low)} bytes, the profile asks "
+    now = ", ".join(f"{key}={value}" for key, value in low.items())
+    wanted = " ".join(f"{key}={UDP_BUFFER_BYTES}" for key in low)
+    return (f"DDS: the kernel caps UDP socket buffers ({now} bytes, the profile asks "
             f"{UDP_BUFFER_BYTES}); dropped samples are resent, but to avoid the drops: sudo sysctl -w {wanted}")
 
 
