@@ -23,3 +23,16 @@ def test_a_bad_value_in_the_file_is_named_by_the_file(tmp_path: Path) -> None:
     with pytest.raises(ConfigError) as err:
         load_sim_config(bad, overrides={"seed": 3})        # overrides that do not name the bad key
     assert str(err.value).startswith(f"{bad}: lockstep_timeout: unknown key"), str(err.value)
+
+
+def test_a_config_error_survives_pickling() -> None:
+    """A worker process's config error reaches its parent whole (``rtl teacher stress --jobs``,
+    ``rtl eval``): before, unpickling it raised a TypeError and broke the process pool."""
+    import pickle
+
+    with pytest.raises(ConfigError) as err:
+        load_sim_config(overrides={"lockstep_timeout": 2})
+    back = pickle.loads(pickle.dumps(err.value))
+    assert type(back) is ConfigError
+    assert (back.source, back.key, back.rule, str(back)) == (err.value.source, err.value.key, err.value.rule,
+                                                             str(err.value))

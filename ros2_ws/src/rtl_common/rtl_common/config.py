@@ -33,6 +33,10 @@ class ConfigError(ValueError):
         self.source, self.key, self.rule = source, key, rule
         super().__init__(f"{source}: {key}: {rule}")
 
+    def __reduce__(self) -> tuple:
+        # picklable with its three fields (a worker process's error must reach its parent intact)
+        return (type(self), (self.source, self.key, self.rule))
+
 
 def spec(default: Any = dataclasses.MISSING, *, ge: float | None = None, le: float | None = None,
          gt: float | None = None, lt: float | None = None, choices: typing.Sequence[Any] | None = None,
