@@ -36,3 +36,20 @@ def test_a_config_error_survives_pickling() -> None:
     assert type(back) is ConfigError
     assert (back.source, back.key, back.rule, str(back)) == (err.value.source, err.value.key, err.value.rule,
                                                              str(err.value))
+
+
+@pytest.mark.parametrize("text, expect", [("", {}), ("{seed: 3}", {"seed": 3}), ("~", {}),
+                                          ("balance_stand: {enabled: true}", {"balance_stand": {"enabled": True}})])
+def test_a_nodes_overrides_parameter_is_a_yaml_mapping(text: str, expect: dict) -> None:
+    from rtl_common.config import overrides_parameter
+
+    assert overrides_parameter(text) == expect
+
+
+@pytest.mark.parametrize("text, rule", [("[1, 2]", "must be a YAML mapping"), ("{seed: [", "not YAML")])
+def test_a_bad_overrides_parameter_says_what_is_wrong(text: str, rule: str) -> None:
+    from rtl_common.config import overrides_parameter
+
+    with pytest.raises(ConfigError) as err:
+        overrides_parameter(text)
+    assert str(err.value).startswith("parameter 'overrides': <value>: " + rule), str(err.value)

@@ -30,6 +30,16 @@ def test_bad_option_is_rejected() -> None:
         FastLoop(LoopOptions(state_source="oracle"))
 
 
+def test_walking_layer_overrides_reach_the_leg_controller() -> None:
+    loop = FastLoop(LoopOptions(world="flat", navigation=False, locomotion_overrides={"swing": {"kp": 25.0}}))
+    try:
+        assert loop.ctrl.cfg.swing.kp == 25.0 and loop.ctrl.cfg is loop.loc_cfg
+    finally:
+        loop.close()
+    with pytest.raises(ValueError, match="swing.kp"):
+        FastLoop(LoopOptions(world="flat", navigation=False, locomotion_overrides={"swing": {"kp": -1.0}}))
+
+
 def test_teacher_alone_walks_and_the_same_seed_repeats() -> None:
     _, a = _run(None, 3.0)
     loop = FastLoop(LoopOptions(world="flat", navigation=False, seed=5))

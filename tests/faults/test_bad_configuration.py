@@ -21,6 +21,8 @@ CASES = {
                            ("lockstep_timeout", "bridge.yaml with its overrides")),
     "bridge_out_of_range": (lambda p: node(p, "sim_bridge").update(params={"overrides": "{fall_height_m: 3.0}"}),
                             ("fall_height_m", "0.5", "with its overrides")),
+    "leg_controller_out_of_range": (lambda p: node(p, "leg_controller").update(params={"overrides": "{swing: {kp: -1}}"}),
+                                    ("swing.kp", "locomotion.yaml with its overrides")),
     "world_missing": (lambda p: p.update(world="no_such_world"), ("no_such_world",)),
     "student_config_missing": (lambda p: node(p, "student").update(params={"config": "nope"}), ("student_nope",)),
     "fault_kind": (lambda p: p["nodes"].insert(0, {"name": "relay", "module": "rtl_bringup.fault_relay_node",

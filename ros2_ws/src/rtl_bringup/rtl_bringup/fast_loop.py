@@ -87,6 +87,7 @@ class LoopOptions:
     max_time_s: float = 120.0           # episode time limit, sim s
     stop_when_done: bool = True
     sim_overrides: dict | None = None
+    locomotion_overrides: dict | None = None   # over locomotion.yaml (the walking layer), like the nodes' overrides
     state_stalls: tuple[tuple[float, float], ...] = ()   # (start s > 0, duration s): the estimator's output withheld
     imu_outages: tuple[tuple[float, float], ...] = ()    # (start s > 0, duration s): IMU samples lost
 
@@ -196,7 +197,7 @@ class FastLoop:
                 raise ValueError(f"{name} need state_source 'estimator' (they act on its inputs and output)")
         overrides = {"world": o.world, "seed": o.seed, "camera_enabled": o.navigation, **(o.sim_overrides or {})}
         self.sim = Simulator(load_sim_config(overrides=overrides))
-        self.loc_cfg = load_locomotion_config()
+        self.loc_cfg = load_locomotion_config(overrides=o.locomotion_overrides)
         self.ctrl = LegController(self.loc_cfg, self.sim.robot_cfg)
         self.estimator = StateEstimator(load_estimator_config(), robot=self.sim.robot_cfg)
         self.cloud = CloudProcessor(load_cloud_config())

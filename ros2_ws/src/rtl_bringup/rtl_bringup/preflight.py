@@ -12,25 +12,16 @@ from __future__ import annotations
 
 from typing import Any, Callable
 
-import yaml
 
-from rtl_common.config import ConfigError
+from rtl_common.config import ConfigError, overrides_parameter
 
 
 def _mapping(params: dict[str, Any], key: str, node: str) -> dict[str, Any] | None:
+    """A node's YAML-mapping parameter (text, as the node gets it, or already a mapping); None if unset."""
     text = params.get(key, "")
     if isinstance(text, dict):
         return text
-    if not text:
-        return None
-    try:
-        data = yaml.safe_load(str(text))
-    except yaml.YAMLError as err:
-        raise ConfigError(f"node '{node}' parameter '{key}'", "<value>",
-                          f"not YAML: {str(err).splitlines()[0]}") from None
-    if data is not None and not isinstance(data, dict):
-        raise ConfigError(f"node '{node}' parameter '{key}'", "<value>", "must be a YAML mapping")
-    return data
+    return overrides_parameter(str(text or ""), "{key: value}", f"node '{node}' parameter '{key}'") or None
 
 
 def _bridge(p: dict[str, Any], node: str) -> None:
@@ -97,7 +88,7 @@ def _student(p: dict[str, Any], node: str) -> None:
 def _leg_controller(p: dict[str, Any], node: str) -> None:
     from rtl_locomotion.locomotion_config import load_locomotion_config
 
-    load_locomotion_config(p.get("config") or None)
+    load_locomotion_config(p.get("config") or None, _mapping(p, "overrides", node))
 
 
 def _fault_relay(p: dict[str, Any], node: str) -> None:

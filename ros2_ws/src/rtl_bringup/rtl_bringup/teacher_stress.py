@@ -59,6 +59,7 @@ class StressOptions:
     max_time_s: float = 60.0
     pushes: bool = False                 # the world's push schedule (off: the bad student is the only disturbance)
     teacher_overrides: dict[str, Any] = field(default_factory=dict)
+    locomotion_overrides: dict[str, Any] = field(default_factory=dict)   # over locomotion.yaml
     trace_dir: str | None = None         # write each run's ticks here as CSV
 
     def validate(self) -> None:
@@ -69,6 +70,12 @@ class StressOptions:
             raise ValueError("give at least one seed")
         if not (self.max_time_s > 0.0 and math.isfinite(self.max_time_s)):
             raise ValueError(f"max time must be a positive number of seconds (got {self.max_time_s})")
+        # the configurations load here, so a bad profile or override is one line, before any run starts
+        from rtl_locomotion.locomotion_config import load_locomotion_config
+        from rtl_locomotion.teacher_model import load_teacher_config
+
+        load_teacher_config(self.profile, overrides=self.teacher_overrides or None)
+        load_locomotion_config(overrides=self.locomotion_overrides or None)
 
 
 @dataclass
@@ -140,7 +147,7 @@ def stress_run(student: str, seed: int, opts: StressOptions) -> StressResult:
 
     loop = FastLoop(LoopOptions(world=opts.world, seed=seed, max_time_s=opts.max_time_s,
                                 teacher_profile=opts.profile, teacher_overrides=opts.teacher_overrides or None,
-                                stop_when_done=False, sim_overrides={"pushes": opts.pushes}),
+                                locomotion_overrides=opts.locomotion_overrides or None, stop_when_done=False, sim_overrides={"pushes": opts.pushes}),
                     None if student == "none" else _Scripted(student, seed))
     sets = loop.coordinator.sets if loop.coordinator is not None else None
     late = [0]
@@ -207,7 +214,8 @@ def run(opts: StressOptions, jobs: int = 1, out=None) -> list[StressResult]:  # 
     pairs = [(s, seed) for s in opts.students for seed in opts.seeds]
     print(f"rtl teacher stress: {len(pairs)} runs of {opts.max_time_s:g} s on '{opts.world}' "
           f"(teacher profile {opts.profile or 'default'}, pushes {'on' if opts.pushes else 'off'}"
-          + (f", overrides {json.dumps(opts.teacher_overrides)}" if opts.teacher_overrides else "") + ")",
+          + (f", overrides {json.dumps(opts.teacher_overrides)}" if opts.teacher_overrides else "")
+          + (f", walking layer {json.dumps(opts.locomotion_overrides)}" if opts.locomotion_overrides else "") + ")",
           file=out, flush=True)
     print(HEADER, file=out, flush=True)
     results: list[StressResult] = []
@@ -249,14 +257,14 @@ def student_summaries(results: list[StressResult]) -> list[str]:
     return lines
 
 
-def _overrides(items: list[str]) -> dict[str, Any]:
+def _overrides(items: list[str], flag: str = "--set") -> dict[str, Any]:
     """``SECTION.KEY=VALUE`` (VALUE in YAML) -> ``{SECTION: {KEY: VALUE}}``."""
     over: dict[str, Any] = {}
     for item in items:
         key, sep, value = item.partition("=")
         section, dot, name = key.partition(".")
         if not (sep and dot and section and name):
-            raise ValueError(f"--set wants SECTION.KEY=VALUE (got {item!r})")
+            raise ValueError(f"{flag} wants SECTION.KEY=VALUE (got {item!r})")
         over.setdefault(section, {})[name] = yaml.safe_load(value)
     return over
 
@@ -272,6 +280,8 @@ def main(argv: list[str] | None = None) -> int:
                     help="apply the world's push schedule too (default: off)")
     ap.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
                     help="teacher profile override, e.g. sets.teacher_d=[10,10,10,20,20,20] (repeatable)")
+    ap.add_argument("--walk-set", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                    help="walking-layer override (locomotion.yaml), e.g. swing.apex_height=0.06 (repeatable)")
     ap.add_argument("--jobs", type=int, default=1, help="runs in parallel processes")
     ap.add_argument("--json", default=None, help="write the results here as JSON")
     ap.add_argument("--trace", default=None, metavar="DIR", help="write each run's ticks to DIR/<student>-seed<N>.csv")
@@ -280,7 +290,8 @@ def main(argv: list[str] | None = None) -> int:
         opts = StressOptions(students=[s.strip() for s in a.students.split(",") if s.strip()],
                              seeds=[int(x) for x in a.seeds.split(",") if x.strip()], profile=a.profile,
                              world=a.world, max_time_s=a.max_time, pushes=a.pushes,
-                             teacher_overrides=_overrides(a.set), trace_dir=a.trace)
+                             teacher_overrides=_overrides(a.set),
+                             locomotion_overrides=_overrides(a.walk_set, "--walk-set"), trace_dir=a.trace)
         opts.validate()
         if a.jobs < 1:
             raise ValueError(f"--jobs must be >= 1 (got {a.jobs})")

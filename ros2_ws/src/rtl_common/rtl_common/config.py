@@ -38,6 +38,20 @@ class ConfigError(ValueError):
         return (type(self), (self.source, self.key, self.rule))
 
 
+def overrides_parameter(text: str, example: str = "{seed: 3}", source: str = "parameter 'overrides'") -> dict[str, Any]:
+    """A node's ``overrides`` parameter (a YAML mapping as text; empty: none) as a dict, or a
+    :class:`ConfigError` from ``source`` that says what is wrong with it."""
+    try:
+        value = yaml.safe_load(text) if text else {}
+    except yaml.YAMLError as err:
+        raise ConfigError(source, "<value>", f"not YAML: {err}".splitlines()[0]) from None
+    if value is None:
+        return {}
+    if not isinstance(value, dict):
+        raise ConfigError(source, "<value>", f"must be a YAML mapping, e.g. {example}")
+    return value
+
+
 def spec(default: Any = dataclasses.MISSING, *, ge: float | None = None, le: float | None = None,
          gt: float | None = None, lt: float | None = None, choices: typing.Sequence[Any] | None = None,
          length: int | None = None, doc: str = "", default_factory: Any = dataclasses.MISSING) -> Any:

@@ -20,6 +20,10 @@ stops the walk: the stand pose on four feet, latched until re-armed, logged as a
 
 Until armed (parameter ``armed``, service `/locomotion/arm`, std_srvs/SetBool) it holds the
 joints at the stand pose; the launcher arms it once the graph passes its health check.
+
+The walking layer's parameters come from ``config`` (default the package's `config/locomotion.yaml`)
+and ``overrides`` (a YAML mapping over it, e.g. ``{swing: {kp: 25.0}}``), as the teacher's and the
+bridge's do; a bad value stops the node with one line naming the key.
 """
 from __future__ import annotations
 
@@ -38,7 +42,7 @@ from rclpy.node import Node  # noqa: E402
 from sensor_msgs.msg import Imu, JointState  # noqa: E402
 from std_srvs.srv import SetBool  # noqa: E402
 
-from rtl_common.config import ConfigError  # noqa: E402
+from rtl_common.config import ConfigError, overrides_parameter  # noqa: E402
 from rtl_common.ros import graph_qos, run_node  # noqa: E402
 from rtl_common.ros_convert import (accel_stamped, accel_to_array, attitude_stale, odom_arrays,  # noqa: E402
                                     seconds_of, stamp_of)
@@ -67,7 +71,8 @@ class LegControllerNode(Node):
     def __init__(self) -> None:
         super().__init__("leg_controller")
         path = self.declare_parameter("config", "").value
-        self.cfg = load_locomotion_config(path or None)
+        overrides = overrides_parameter(str(self.declare_parameter("overrides", "").value), "{swing: {kp: 25.0}}")
+        self.cfg = load_locomotion_config(path or None, overrides or None)
         self.state_topic = self.declare_parameter("state_topic", "/state/odom").value
         self.action_source = self.declare_parameter("action_source", "model").value
         if self.action_source not in ("model", "topic"):

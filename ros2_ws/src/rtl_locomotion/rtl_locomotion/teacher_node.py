@@ -14,7 +14,6 @@ on the wall clock, as in the fast loop), ``control_period`` (s).
 from __future__ import annotations
 
 import numpy as np
-import yaml
 
 from rtl_common.dds import confine
 
@@ -23,7 +22,7 @@ confine()
 from geometry_msgs.msg import AccelStamped  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 
-from rtl_common.config import ConfigError  # noqa: E402
+from rtl_common.config import ConfigError, overrides_parameter  # noqa: E402
 from rtl_common.ros import graph_qos, run_node  # noqa: E402
 from rtl_common.ros_convert import array_to_accel, seconds_of  # noqa: E402
 from rtl_interfaces.msg import TeacherPatch, TrackingError  # noqa: E402
@@ -41,14 +40,8 @@ class TeacherNode(Node):
     def __init__(self) -> None:
         super().__init__("teacher")
         profile = self.declare_parameter("config", "").value
-        text = str(self.declare_parameter("overrides", "").value)
-        try:
-            overrides = yaml.safe_load(text) if text else None
-        except yaml.YAMLError as err:
-            raise ConfigError("parameter 'overrides'", "<value>", f"not YAML: {err}".splitlines()[0]) from None
-        if overrides is not None and not isinstance(overrides, dict):
-            raise ConfigError("parameter 'overrides'", "<value>", "must be a YAML mapping, e.g. {worker: {mode: inline}}")
-        self.cfg = load_teacher_config(profile or None, overrides=overrides)
+        overrides = overrides_parameter(str(self.declare_parameter("overrides", "").value), "{worker: {mode: inline}}")
+        self.cfg = load_teacher_config(profile or None, overrides=overrides or None)
         self.period = float(self.declare_parameter("control_period", 0.02).value)
         self.teacher = Teacher(self.cfg)
         self.pub_action = self.create_publisher(AccelStamped, "/locomotion/teacher/action", QOS)

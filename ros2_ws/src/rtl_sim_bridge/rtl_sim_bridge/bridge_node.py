@@ -15,14 +15,12 @@ control period as soon as the command stamped for the current period has arrived
 from __future__ import annotations
 
 import time
-from typing import Any
 
 from rtl_common.dds import confine
 
 confine()
 
 import numpy as np  # noqa: E402
-import yaml  # noqa: E402
 import rclpy  # noqa: E402
 from builtin_interfaces.msg import Time  # noqa: E402
 from geometry_msgs.msg import TransformStamped  # noqa: E402
@@ -32,7 +30,7 @@ from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import Imu, JointState, PointCloud2, PointField  # noqa: E402
 from std_srvs.srv import SetBool  # noqa: E402
 
-from rtl_common.config import ConfigError  # noqa: E402
+from rtl_common.config import ConfigError, overrides_parameter  # noqa: E402
 from rtl_common.ros import graph_qos, run_node  # noqa: E402
 from rtl_common.ros_convert import odometry, seconds_of, stamp_of  # noqa: E402
 from rtl_interfaces.msg import FootContacts, JointCommands, SimStatus  # noqa: E402
@@ -52,10 +50,7 @@ class SimBridgeNode(Node):
     def __init__(self) -> None:
         super().__init__("sim_bridge")
         config = self.declare_parameter("config", "").value
-        text = self.declare_parameter("overrides", "").value
-        overrides: dict[str, Any] = yaml.safe_load(text) if text else {}
-        if not isinstance(overrides, dict):
-            raise ConfigError("parameter 'overrides'", "<value>", "must be a YAML mapping, e.g. {seed: 3}")
+        overrides = overrides_parameter(str(self.declare_parameter("overrides", "").value))
         for key, default in (("world", ""), ("mode", ""), ("seed", -1)):
             value = self.declare_parameter(key, default).value
             if value not in ("", -1):
