@@ -9,6 +9,7 @@
     rtl teacher coverage [PROFILE ...]               certified fraction of S \\ L per teacher profile
     rtl teacher stress [--students K,...] [--seeds S,...] [--profile P] [--max-time S] [--set K=V ...]
                                                     the teacher against bad students in the fast loop
+    rtl teacher mismatch TRACE_DIR                   the walking robot against the teacher's model (from stress traces)
     rtl train [--world W] [--episodes N] [--from CKPT] [--out CKPT] [--eval]
                                                     train / evaluate the HP-Student in the fast loop
     rtl learn --from BAG... --out CKPT [--updates N] offline training on recorded runs' transitions
@@ -43,15 +44,19 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def teacher_main(argv: list[str]) -> int:
-    """`rtl teacher coverage [PROFILE ...]` and `rtl teacher stress ...`."""
-    if not argv or argv[0] not in ("coverage", "stress"):
-        print("usage: rtl teacher coverage [PROFILE ...] | rtl teacher stress [options] (-h for them)",
-              file=sys.stderr)
+    """`rtl teacher coverage [PROFILE ...]`, `rtl teacher stress ...` and `rtl teacher mismatch DIR`."""
+    if not argv or argv[0] not in ("coverage", "stress", "mismatch"):
+        print("usage: rtl teacher coverage [PROFILE ...] | rtl teacher stress [options] | "
+              "rtl teacher mismatch TRACE_DIR (-h for their options)", file=sys.stderr)
         return 2
     if argv[0] == "stress":
         from rtl_bringup.teacher_stress import main as stress_main
 
         return int(stress_main(argv[1:]) or 0)
+    if argv[0] == "mismatch":
+        from rtl_bringup.model_mismatch import main as mismatch_main
+
+        return int(mismatch_main(argv[1:]) or 0)
     from rtl_locomotion.teacher_coverage import main as coverage_main
 
     return int(coverage_main(argv[1:]) or 0)
