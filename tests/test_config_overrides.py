@@ -53,3 +53,14 @@ def test_a_bad_overrides_parameter_says_what_is_wrong(text: str, rule: str) -> N
     with pytest.raises(ConfigError) as err:
         overrides_parameter(text)
     assert str(err.value).startswith("parameter 'overrides': <value>: " + rule), str(err.value)
+
+
+def test_command_line_overrides_become_sections() -> None:
+    from rtl_common.config import dotted_overrides
+
+    assert dotted_overrides(["reward.energy=0.01", "reward.P=[[1, 0], [0, 1]]", "agent.seed=3"]) == \
+        {"reward": {"energy": 0.01, "P": [[1, 0], [0, 1]]}, "agent": {"seed": 3}}
+    for bad, words in (("energy=1", "wants SECTION.KEY=VALUE"), ("reward.energy", "wants SECTION.KEY=VALUE"),
+                       ("reward.P=[1, 2", "not YAML")):
+        with pytest.raises(ValueError, match=words):
+            dotted_overrides([bad], "--set")

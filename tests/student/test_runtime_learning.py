@@ -62,5 +62,21 @@ def test_train_command_rejects_bad_input(tmp_path: Path, capsys) -> None:  # noq
     assert train_main(["--from", str(tmp_path / "missing.pt")]) == 2
     assert train_main(["--prior-weight", "-1"]) == 2
     assert train_main(["--trust-region", "-0.1"]) == 2
+    assert train_main(["--set", "reward.energy"]) == 2
+    assert train_main(["--set", "reward.no_such_term=1"]) == 2
     err = capsys.readouterr().err
     assert "episodes" in err and "no checkpoint" in err and "--trust-region must be >= 0" in err
+    assert "--set wants SECTION.KEY=VALUE" in err and "reward.no_such_term: unknown key" in err
+
+
+def test_train_command_overrides_reach_the_reward(tmp_path: Path) -> None:
+    import json
+
+    def energy(*extra: str) -> float:
+        log = tmp_path / f"log{len(extra)}.jsonl"
+        assert train_main(["--world", "flat", "--episodes", "1", "--max-time", "1", "--prior-samples", "200",
+                           "--out", str(tmp_path / "s.pt"), "--log", str(log), *extra]) == 0
+        return json.loads(log.read_text().splitlines()[0])["terms"]["energy"]
+
+    assert energy() < 0.0
+    assert energy("--set", "reward.energy=0.0") == 0.0

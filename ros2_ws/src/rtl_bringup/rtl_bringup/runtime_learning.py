@@ -33,7 +33,7 @@ import numpy as np
 import torch
 
 from rtl_bringup.fast_loop import EpisodeResult, FastLoop, LoopOptions, TickRecord
-from rtl_common.config import to_dict
+from rtl_common.config import dotted_overrides, to_dict
 from rtl_locomotion.locomotion_config import load_locomotion_config
 from rtl_locomotion.model_accel import model_accel
 from rtl_locomotion.student.agent import Agent
@@ -305,11 +305,19 @@ def main(argv: list[str] | None = None) -> int:
                     help="agent.trust_region (unit actions within this of the physics prior; default: the config's)")
     ap.add_argument("--pushes", action=argparse.BooleanOptionalAction, default=None,
                     help="the world's push schedule (default: the bridge config's, on)")
+    ap.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                    help="student config override over student_runtime.yaml, e.g. reward.energy=0.01 (repeatable)")
     ap.add_argument("--eval", action="store_true", help="frozen, no exploration, no checkpoint (evaluation)")
     ap.add_argument("--log", default=None, help="the per-episode log (JSON lines), written as episodes end")
     a = ap.parse_args(argv)
     if a.episodes < 1:
         print("rtl train: --episodes must be >= 1", file=sys.stderr)
+        return 2
+    try:
+        overrides = dotted_overrides(a.set)
+        load_student_config(RUNTIME_CONFIG, overrides=overrides or None)     # a bad value: one line, now
+    except ValueError as err:
+        print(f"rtl train: {err}", file=sys.stderr)
         return 2
     if a.start_from and not Path(a.start_from).is_file():
         print(f"rtl train: no checkpoint at {a.start_from}", file=sys.stderr)
@@ -326,8 +334,10 @@ def main(argv: list[str] | None = None) -> int:
             return 2
         if value is not None:
             agent[key] = value
+    if agent:
+        overrides.setdefault("agent", {}).update(agent)
     logs = train(a.world, a.episodes, a.out, a.start_from, a.seed, a.prior_samples, a.max_time, learn=not a.eval,
-                 teacher_profile=a.teacher, student_overrides={"agent": agent} if agent else None, log_path=a.log,
+                 teacher_profile=a.teacher, student_overrides=overrides or None, log_path=a.log,
                  sim_overrides=None if a.pushes is None else {"pushes": a.pushes})
     for g in logs:
         print(g.json_line())

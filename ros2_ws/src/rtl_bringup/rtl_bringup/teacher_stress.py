@@ -35,8 +35,8 @@ from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import numpy as np
-import yaml
 
+from rtl_common.config import dotted_overrides
 from rtl_common.geometry import quat_to_matrix
 from rtl_locomotion.scripted_student import KINDS
 from rtl_locomotion.teacher_model import REGION_OUTSIDE
@@ -257,18 +257,6 @@ def student_summaries(results: list[StressResult]) -> list[str]:
     return lines
 
 
-def _overrides(items: list[str], flag: str = "--set") -> dict[str, Any]:
-    """``SECTION.KEY=VALUE`` (VALUE in YAML) -> ``{SECTION: {KEY: VALUE}}``."""
-    over: dict[str, Any] = {}
-    for item in items:
-        key, sep, value = item.partition("=")
-        section, dot, name = key.partition(".")
-        if not (sep and dot and section and name):
-            raise ValueError(f"{flag} wants SECTION.KEY=VALUE (got {item!r})")
-        over.setdefault(section, {})[name] = yaml.safe_load(value)
-    return over
-
-
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="rtl teacher stress", description=__doc__.split("\n\n")[0])
     ap.add_argument("--students", default="random,max_vx", help=f"comma-separated, of: {', '.join(STUDENTS)}")
@@ -290,8 +278,8 @@ def main(argv: list[str] | None = None) -> int:
         opts = StressOptions(students=[s.strip() for s in a.students.split(",") if s.strip()],
                              seeds=[int(x) for x in a.seeds.split(",") if x.strip()], profile=a.profile,
                              world=a.world, max_time_s=a.max_time, pushes=a.pushes,
-                             teacher_overrides=_overrides(a.set),
-                             locomotion_overrides=_overrides(a.walk_set, "--walk-set"), trace_dir=a.trace)
+                             teacher_overrides=dotted_overrides(a.set),
+                             locomotion_overrides=dotted_overrides(a.walk_set, "--walk-set"), trace_dir=a.trace)
         opts.validate()
         if a.jobs < 1:
             raise ValueError(f"--jobs must be >= 1 (got {a.jobs})")

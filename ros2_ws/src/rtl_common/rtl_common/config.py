@@ -52,6 +52,22 @@ def overrides_parameter(text: str, example: str = "{seed: 3}", source: str = "pa
     return value
 
 
+def dotted_overrides(items: typing.Iterable[str], flag: str = "--set") -> dict[str, Any]:
+    """Command-line ``SECTION.KEY=VALUE`` items (VALUE in YAML) as ``{SECTION: {KEY: VALUE}}``; a
+    ValueError naming ``flag`` for an item of another shape."""
+    over: dict[str, Any] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        section, dot, name = key.partition(".")
+        if not (sep and dot and section and name):
+            raise ValueError(f"{flag} wants SECTION.KEY=VALUE (got {item!r})")
+        try:
+            over.setdefault(section, {})[name] = yaml.safe_load(value)
+        except yaml.YAMLError as err:
+            raise ValueError(f"{flag} {item!r}: the value is not YAML ({str(err).splitlines()[0]})") from None
+    return over
+
+
 def spec(default: Any = dataclasses.MISSING, *, ge: float | None = None, le: float | None = None,
          gt: float | None = None, lt: float | None = None, choices: typing.Sequence[Any] | None = None,
          length: int | None = None, doc: str = "", default_factory: Any = dataclasses.MISSING) -> Any:
