@@ -8,9 +8,9 @@
     rtl bag info|play BAG ...                        inspect and replay MCAP bags (like ros2 bag)
     rtl teacher coverage [PROFILE ...]               certified fraction of S \\ L per teacher profile
     rtl teacher stress [--students K,...] [--seeds S,...] [--profile P] [--max-time S] [--set K=V ...]
-                                                    the teacher against bad students in the fast loop
+                       [--walk-set K=V ...] [--trace DIR]  the teacher against bad students in the fast loop
     rtl teacher mismatch TRACE_DIR                   the walking robot against the teacher's model (from stress traces)
-    rtl train [--world W] [--episodes N] [--from CKPT] [--out CKPT] [--eval]
+    rtl train [--world W] [--episodes N] [--from CKPT] [--out CKPT] [--set K=V ...] [--eval]
                                                     train / evaluate the HP-Student in the fast loop
     rtl learn --from BAG... --out CKPT [--updates N] offline training on recorded runs' transitions
     rtl eval [--episodes N | --full] [--methods M,...] [--eval-seeds S,...] [--max-time S] [--jobs J]
