@@ -10,6 +10,7 @@
     rtl teacher stress [--students K,...] [--seeds S,...] [--profile P] [--max-time S] [--set K=V ...]
                        [--walk-set K=V ...] [--trace DIR]  the teacher against bad students in the fast loop
     rtl teacher mismatch TRACE_DIR                   the walking robot against the teacher's model (from stress traces)
+    rtl teacher compare A.json B.json                two stress sweeps run by run (falls, ticks outside S, sign tests)
     rtl train [--world W] [--episodes N] [--from CKPT] [--out CKPT] [--set K=V ...] [--eval]
                                                     train / evaluate the HP-Student in the fast loop
     rtl learn --from BAG... --out CKPT [--updates N] offline training on recorded runs' transitions
@@ -44,11 +45,17 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def teacher_main(argv: list[str]) -> int:
-    """`rtl teacher coverage [PROFILE ...]`, `rtl teacher stress ...` and `rtl teacher mismatch DIR`."""
-    if not argv or argv[0] not in ("coverage", "stress", "mismatch"):
+    """`rtl teacher coverage [PROFILE ...]`, `rtl teacher stress ...`, `rtl teacher mismatch DIR` and
+    `rtl teacher compare A.json B.json`."""
+    if not argv or argv[0] not in ("coverage", "stress", "mismatch", "compare"):
         print("usage: rtl teacher coverage [PROFILE ...] | rtl teacher stress [options] | "
-              "rtl teacher mismatch TRACE_DIR (-h for their options)", file=sys.stderr)
+              "rtl teacher mismatch TRACE_DIR | rtl teacher compare A.json B.json (-h for their options)",
+              file=sys.stderr)
         return 2
+    if argv[0] == "compare":
+        from rtl_bringup.stress_compare import main as compare_main
+
+        return int(compare_main(argv[1:]) or 0)
     if argv[0] == "stress":
         from rtl_bringup.teacher_stress import main as stress_main
 
