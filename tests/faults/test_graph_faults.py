@@ -150,6 +150,7 @@ def test_push_beyond_the_learning_margin(tmp_path: Path) -> None:
     prof = base_profile()
     prof["world"] = world_with_pushes(tmp_path, [{"time_s": FAULT_AT_S, "force_n": [-100.0, 0.0, 0.0],
                                                   "duration_s": 0.1}])
+    node(prof, "sim_bridge")["params"]["overrides"] = "{pushes: true}"      # this push, and only this one
     run = launch(tmp_path, prof)
     assert run.rc == 0, run.tail()
     rb = read_run(run.bag)
