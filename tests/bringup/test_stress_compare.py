@@ -32,7 +32,7 @@ def test_runs_are_paired_by_student_and_seed(tmp_path: Path) -> None:
                                      ("max_vx", 2, False, 1, 0.2), ("random", 3, False, 0, 0.1)])
     sa, sb = load_sweep(a), load_sweep(b)
     c = compare({k: v for k, v in sa.items() if k[0] == "max_vx"}, {k: v for k, v in sb.items() if k[0] == "max_vx"})
-    assert c.pairs == 3 and c.fell_only_a == [1] and c.fell_only_b == [0] and c.fell_both == 0
+    assert c.pairs == 3 and c.fell_only_a == [("max_vx", 1)] and c.fell_only_b == [("max_vx", 0)] and c.fell_both == 0
     assert (c.late_a, c.late_b, c.late_fewer_in_b, c.late_more_in_b) == (65, 31, 2, 0)
     assert c.roll_a == pytest.approx((0.3 + 0.9 + 0.2) / 3) and c.roll_b == pytest.approx(0.5)
 
@@ -44,6 +44,11 @@ def test_the_command_reports_and_refuses_bad_files(tmp_path: Path, capsys) -> No
     out = capsys.readouterr().out
     assert "random 0, random 8" in out                                  # not in both: named, left out
     assert "7 paired runs" in out and "fell only in A: 1 (seeds 5)" in out and "fewer in B on 7 runs" in out
+    two = _sweep(tmp_path / "two.json", [("random", 5, False, 0, 0.2), ("max_vx", 5, True, 0, 0.2)])
+    one = _sweep(tmp_path / "one.json", [("random", 5, True, 0, 0.2), ("max_vx", 5, False, 0, 0.2)])
+    assert rtl(["teacher", "compare", str(one), str(two)]) == 0
+    out = capsys.readouterr().out                                       # over both students: runs by name
+    assert "fell only in A: 1 (runs random 5); only in B: 1 (runs max_vx 5)" in out
     (tmp_path / "x.json").write_text("{}")
     assert rtl(["teacher", "compare", str(a), str(tmp_path / "x.json")]) == 2
     assert "not an `rtl teacher stress --json` file" in capsys.readouterr().err

@@ -40,8 +40,8 @@ class Comparison:
 
     label: str
     pairs: int
-    fell_only_a: list[int]
-    fell_only_b: list[int]
+    fell_only_a: list[tuple[str, int]]       # (student, seed)
+    fell_only_b: list[tuple[str, int]]
     fell_both: int
     late_a: int
     late_b: int
@@ -77,8 +77,8 @@ def compare(a: dict[tuple[str, int], dict[str, Any]], b: dict[tuple[str, int], d
     n = max(len(keys), 1)
     return Comparison(
         label=label, pairs=len(keys),
-        fell_only_a=[k[1] for k, x, y in zip(keys, ra, rb) if x["fell"] and not y["fell"]],
-        fell_only_b=[k[1] for k, x, y in zip(keys, ra, rb) if y["fell"] and not x["fell"]],
+        fell_only_a=[k for k, x, y in zip(keys, ra, rb) if x["fell"] and not y["fell"]],
+        fell_only_b=[k for k, x, y in zip(keys, ra, rb) if y["fell"] and not x["fell"]],
         fell_both=sum(bool(x["fell"] and y["fell"]) for x, y in zip(ra, rb)),
         late_a=sum(la for la, _ in late), late_b=sum(lb for _, lb in late),
         late_fewer_in_b=sum(lb < la for la, lb in late), late_more_in_b=sum(lb > la for la, lb in late),
@@ -96,11 +96,18 @@ def report(a: dict[tuple[str, int], dict[str, Any]], b: dict[tuple[str, int], di
              for s in students]
     if len(parts) > 1:
         parts.append(compare(a, b, "all"))
+    def runs(keys: list[tuple[str, int]], one_student: bool) -> str:
+        if not keys:
+            return "-"
+        return ", ".join(str(seed) if one_student else f"{student} {seed}" for student, seed in keys)
+
     for c in parts:
+        one = c.label != "all" or len(students) == 1
         lines.append(f"{c.label}: {c.pairs} paired runs; up {c.pairs - c.fell_both - len(c.fell_only_a)} in A, "
                      f"{c.pairs - c.fell_both - len(c.fell_only_b)} in B; fell in both {c.fell_both}")
-        lines.append(f"  fell only in A: {len(c.fell_only_a)} (seeds {', '.join(map(str, c.fell_only_a)) or '-'}); "
-                     f"only in B: {len(c.fell_only_b)} (seeds {', '.join(map(str, c.fell_only_b)) or '-'}); "
+        what = "seeds" if one else "runs"
+        lines.append(f"  fell only in A: {len(c.fell_only_a)} ({what} {runs(c.fell_only_a, one)}); "
+                     f"only in B: {len(c.fell_only_b)} ({what} {runs(c.fell_only_b, one)}); "
                      f"sign test p = {c.falls_p:.2f}")
         lines.append(f"  ticks outside S after a patch's first: A {c.late_a}, B {c.late_b}; fewer in B on "
                      f"{c.late_fewer_in_b} runs, more on {c.late_more_in_b}: p = {c.late_p:.3f}")
