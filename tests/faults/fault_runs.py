@@ -36,19 +36,18 @@ def base_profile() -> dict[str, Any]:
     """The runtime profile with the shipped student frozen and optional (its death is survivable), and the
     world's push schedule off (``world_with_pushes`` plus ``pushes: true`` puts one back)."""
     prof = yaml.safe_load((PROFILES / "runtime.yaml").read_text())
-    for node in prof["nodes"]:
-        if node["name"] == "student":
-            node["params"] = {"learn": False}
-            node.pop("takes", None)
-            node["required"] = False
-        if node["name"] == "coordinator":
+    for n in prof["nodes"]:
+        if n["name"] == "student":
+            n["params"] = {"learn": False}
+            n.pop("takes", None)
+            n["required"] = False
+        if n["name"] == "coordinator":
             # lockstep waits for a late student; 0.2 s (not 1 s) keeps a student at the wrong rate from
             # costing a second of wall time per missing tick
-            node.setdefault("params", {})["student_wait_s"] = 0.2
+            n.setdefault("params", {})["student_wait_s"] = 0.2
     # the fault is the only disturbance: without this the world's push at 12 s lands inside a run whose
     # arming came late (a busy start-up: armed at 6.5 s, so the run went to 14.5 s) and can fell the robot
-    bridge = next(n for n in prof["nodes"] if n["name"] == "sim_bridge")
-    bridge.setdefault("params", {})["overrides"] = "{pushes: false}"
+    node(prof, "sim_bridge").setdefault("params", {})["overrides"] = "{pushes: false}"
     prof["duration_s"] = DURATION_S
     return prof
 

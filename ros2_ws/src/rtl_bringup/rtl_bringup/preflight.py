@@ -12,7 +12,6 @@ from __future__ import annotations
 
 from typing import Any, Callable
 
-
 from rtl_common.config import ConfigError, overrides_parameter
 
 

@@ -85,6 +85,12 @@ def compare(a: dict[tuple[str, int], dict[str, Any]], b: dict[tuple[str, int], d
         roll_a=sum(float(x["max_roll"]) for x in ra) / n, roll_b=sum(float(y["max_roll"]) for y in rb) / n)
 
 
+def _runs(keys: list[tuple[str, int]], one_student: bool) -> str:
+    if not keys:
+        return "-"
+    return ", ".join(str(seed) if one_student else f"{student} {seed}" for student, seed in keys)
+
+
 def report(a: dict[tuple[str, int], dict[str, Any]], b: dict[tuple[str, int], dict[str, Any]]) -> list[str]:
     """The lines ``rtl teacher compare`` prints."""
     lines = []
@@ -96,18 +102,13 @@ def report(a: dict[tuple[str, int], dict[str, Any]], b: dict[tuple[str, int], di
              for s in students]
     if len(parts) > 1:
         parts.append(compare(a, b, "all"))
-    def runs(keys: list[tuple[str, int]], one_student: bool) -> str:
-        if not keys:
-            return "-"
-        return ", ".join(str(seed) if one_student else f"{student} {seed}" for student, seed in keys)
-
     for c in parts:
-        one = c.label != "all" or len(students) == 1
+        one = c.label != "all"             # one student's runs are named by seed, all students' by both
         lines.append(f"{c.label}: {c.pairs} paired runs; up {c.pairs - c.fell_both - len(c.fell_only_a)} in A, "
                      f"{c.pairs - c.fell_both - len(c.fell_only_b)} in B; fell in both {c.fell_both}")
         what = "seeds" if one else "runs"
-        lines.append(f"  fell only in A: {len(c.fell_only_a)} ({what} {runs(c.fell_only_a, one)}); "
-                     f"only in B: {len(c.fell_only_b)} ({what} {runs(c.fell_only_b, one)}); "
+        lines.append(f"  fell only in A: {len(c.fell_only_a)} ({what} {_runs(c.fell_only_a, one)}); "
+                     f"only in B: {len(c.fell_only_b)} ({what} {_runs(c.fell_only_b, one)}); "
                      f"sign test p = {c.falls_p:.2f}")
         lines.append(f"  ticks outside S after a patch's first: A {c.late_a}, B {c.late_b}; fewer in B on "
                      f"{c.late_fewer_in_b} runs, more on {c.late_more_in_b}: p = {c.late_p:.3f}")

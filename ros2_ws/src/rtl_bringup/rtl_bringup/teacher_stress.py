@@ -147,7 +147,8 @@ def stress_run(student: str, seed: int, opts: StressOptions) -> StressResult:
 
     loop = FastLoop(LoopOptions(world=opts.world, seed=seed, max_time_s=opts.max_time_s,
                                 teacher_profile=opts.profile, teacher_overrides=opts.teacher_overrides or None,
-                                locomotion_overrides=opts.locomotion_overrides or None, stop_when_done=False, sim_overrides={"pushes": opts.pushes}),
+                                locomotion_overrides=opts.locomotion_overrides or None, stop_when_done=False,
+                                sim_overrides={"pushes": opts.pushes}),
                     None if student == "none" else _Scripted(student, seed))
     sets = loop.coordinator.sets if loop.coordinator is not None else None
     late = [0]
