@@ -147,15 +147,20 @@ def test_teacher_lmi_infeasible(tmp_path: Path) -> None:
 def test_push_beyond_the_learning_margin(tmp_path: Path) -> None:
     # 10 N s backward on the 15 kg robot: e_vx drops by about 0.55 m/s (measured in one process: to
     # -0.62 from -0.05 ... -0.11), so it leaves L (|e_vx| <= 0.28) from anywhere in L's upper 90 %
+    # The world schedules the push in absolute sim time, so it comes as late as the stall above: a slow
+    # start-up has armed at 7.8 s, and a push before arming meets the stand pose, not the teacher.
+    # The run goes on DURATION_S after arming (to 11.7 s at the earliest), past the checks' last second.
+    push_at = FAULT_AT_S + 2.0
     prof = base_profile()
-    prof["world"] = world_with_pushes(tmp_path, [{"time_s": FAULT_AT_S, "force_n": [-100.0, 0.0, 0.0],
+    prof["world"] = world_with_pushes(tmp_path, [{"time_s": push_at, "force_n": [-100.0, 0.0, 0.0],
                                                   "duration_s": 0.1}])
     node(prof, "sim_bridge")["params"]["overrides"] = "{pushes: true}"      # this push, and only this one
     run = launch(tmp_path, prof)
     assert run.rc == 0, run.tail()
+    assert run.armed_at < push_at, (run.armed_at, run.tail())
     rb = read_run(run.bag)
     # the push takes e out of L: a trigger, or (if a window was already open) the window goes on
-    assert_common(run, rb, FAULT_AT_S, ("trigger", "teacher_window", "repatch"))
-    after = (rb.status_t >= FAULT_AT_S) & (rb.status_t < FAULT_AT_S + 1.0)
+    assert_common(run, rb, push_at, ("trigger", "teacher_window", "repatch"))
+    after = (rb.status_t >= push_at) & (rb.status_t < push_at + 1.0)
     assert np.min(rb.errors[after][:, 4]) < -0.28, np.min(rb.errors[after][:, 4])     # it left L
-    assert rb.teacher_ticks_between(FAULT_AT_S, FAULT_AT_S + 0.5) >= 10                # the teacher brought it back
+    assert rb.teacher_ticks_between(push_at, push_at + 0.5) >= 10                # the teacher brought it back
