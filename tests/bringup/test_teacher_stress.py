@@ -63,7 +63,9 @@ def test_leaving_S_after_a_patch_start_fails_the_run() -> None:
                                        (["--max-time", "-1"], "positive"), (["--jobs", "0"], "--jobs"),
                                        (["--walk-set", "gait"], "--walk-set wants SECTION.KEY=VALUE"),
                                        (["--walk-set", "gait.duty=2"], "locomotion.yaml with its overrides: gait.duty"),
-                                       (["--set", "sets.bogus=1"], "teacher.yaml with its overrides: sets.bogus")])
+                                       (["--set", "sets.bogus=1"], "teacher.yaml with its overrides: sets.bogus"),
+                                       (["--world", "moon"], "moon: <world>: no world of that name"),
+                                       (["--profile", "strict"], "strict: <profile>: no teacher profile")])
 def test_bad_usage_is_refused_with_a_reason(args, msg, capsys) -> None:  # noqa: ANN001
     assert rtl(["teacher", "stress", *args]) == 2
     assert msg in capsys.readouterr().err

@@ -64,9 +64,14 @@ def test_train_command_rejects_bad_input(tmp_path: Path, capsys) -> None:  # noq
     assert train_main(["--trust-region", "-0.1"]) == 2
     assert train_main(["--set", "reward.energy"]) == 2
     assert train_main(["--set", "reward.no_such_term=1"]) == 2
+    assert train_main(["--world", "moon"]) == 2             # refused before the physics prior is fitted
+    assert train_main(["--teacher", "strict"]) == 2
     err = capsys.readouterr().err
     assert "episodes" in err and "no checkpoint" in err and "--trust-region must be >= 0" in err
     assert "--set wants SECTION.KEY=VALUE" in err and "reward.no_such_term: unknown key" in err
+    assert "physics prior" not in err
+    assert "moon: <world>: no world of that name (known: flat, wild" in err
+    assert "strict: <profile>: no teacher profile of that name (known: default, paper, wild" in err
 
 
 def test_train_command_overrides_reach_the_reward(tmp_path: Path) -> None:

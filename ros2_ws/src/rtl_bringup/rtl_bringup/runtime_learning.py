@@ -44,6 +44,8 @@ from rtl_locomotion.student.normalization import E_SLICE, I_D_WP, Normalization
 from rtl_locomotion.student.prior import prior_matrix
 from rtl_locomotion.student.replay_buffer import SOURCE_STUDENT, SOURCE_TEACHER, ReplayBuffer
 from rtl_locomotion.student.reward import Reward, RewardInputs
+from rtl_locomotion.teacher_model import load_teacher_config
+from rtl_sim_bridge.world import load_world_config
 
 DEFAULT_CHECKPOINT = Path(__file__).resolve().parent / "models" / "student.pt"
 RUNTIME_CONFIG = CONFIG.parent / "student_runtime.yaml"   # student.yaml + critic warm-up, smaller actor step
@@ -316,6 +318,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         overrides = dotted_overrides(a.set)
         load_student_config(RUNTIME_CONFIG, overrides=overrides or None)     # a bad value: one line, now
+        load_world_config(a.world)                                           # and a bad name, before the prior's fit
+        load_teacher_config(a.teacher)
     except ValueError as err:
         print(f"rtl train: {err}", file=sys.stderr)
         return 2

@@ -73,7 +73,9 @@ class StressOptions:
         # the configurations load here, so a bad profile or override is one line, before any run starts
         from rtl_locomotion.locomotion_config import load_locomotion_config
         from rtl_locomotion.teacher_model import load_teacher_config
+        from rtl_sim_bridge.world import load_world_config
 
+        load_world_config(self.world)
         load_teacher_config(self.profile, overrides=self.teacher_overrides or None)
         load_locomotion_config(overrides=self.locomotion_overrides or None)
 

@@ -226,7 +226,7 @@ def main(argv: list[str] | None = None) -> int:
         try:
             cfg = load_teacher_config(prof)
         except (ValueError, OSError) as err:
-            print(f"{prof}: {err}", file=sys.stderr)
+            print(f"rtl teacher coverage: {err}", file=sys.stderr)
             return 2
         print(f"profile '{cfg.profile}' ({prof}): chi {cfg.patch.chi}, theta {cfg.patch.theta}, alpha "
               f"{cfg.patch.alpha}, kappa {cfg.patch.kappa}, gamma {cfg.patch.gamma}, T {cfg.model.period} s, "

@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from rtl_common.config import load_yaml, spec
+from rtl_common.config import ConfigError, load_yaml, spec
 
 STATE_DIM = 10
 ACTION_DIM = 6
@@ -518,7 +518,11 @@ def resolve_profile(path_or_profile: str | Path | None) -> Path:
     if p.suffix in (".yaml", ".yml") or p.exists():
         return p
     name = str(path_or_profile)
-    return CONFIG_DIR / PROFILES.get(name, f"{name}.yaml")
+    path = CONFIG_DIR / PROFILES.get(name, f"{name}.yaml")
+    if not path.is_file():
+        known = ", ".join(sorted({k.removeprefix("teacher_") for k in PROFILES} - {"teacher"}))
+        raise ConfigError(name, "<profile>", f"no teacher profile of that name (known: {known}; or a YAML path)")
+    return path
 
 
 def load_teacher_config(path_or_profile: str | Path | None = None, overrides: dict | None = None) -> TeacherConfig:

@@ -44,7 +44,7 @@ from typing import Any
 
 import numpy as np
 
-from rtl_common.config import load_yaml, spec
+from rtl_common.config import ConfigError, load_yaml, spec
 
 from . import go2_model
 from .go2_model import WORLD_CONAFFINITY, WORLD_CONTYPE, Go2Config, fmt
@@ -220,6 +220,9 @@ def load_world_config(name_or_path: str | Path, overrides: dict[str, Any] | None
     path = Path(name_or_path)
     if path.suffix not in (".yaml", ".yml") and not path.exists():
         path = WORLDS_DIR / f"{name_or_path}.yaml"
+        if not path.is_file():
+            known = ", ".join(sorted(p.stem for p in WORLDS_DIR.glob("*.yaml")))
+            raise ConfigError(str(name_or_path), "<world>", f"no world of that name (known: {known}; or a YAML path)")
     return load_yaml(WorldConfig, path, overrides)
 
 
