@@ -118,23 +118,26 @@ def test_reduced_problem_equals_full_problem() -> None:
 
 
 def test_gain_carried_to_another_attitude_still_satisfies_the_lmis() -> None:
+    # with the paper's rotation in A (our profiles leave it out: A is then the same at every attitude)
+    cfg = load_teacher_config("default", overrides={"model": {"rotate": True}})
+    model, sets, solver = cfg.teacher_model(), cfg.teacher_sets(), make_solver(cfg)
     rng = np.random.default_rng(11)
     e, s = margin_state(rng)
-    res = SOLVER.solve(s, e, CFG.patch.chi * e)
+    res = solver.solve(s, e, cfg.patch.chi * e, time_limit_s=5.0)     # its first solve builds the problem
     assert res.gain is not None
     for _ in range(5):
         s2 = s.copy()
         s2[1:4] = rng.uniform(-0.4, 0.4, 3)
-        g2 = res.gain.carried_to(MODEL, s2)
-        chk = check_certificate(g2, MODEL.A(s2), MODEL.B(s2), e, CFG.patch.chi * e, CFG.patch.tau, CFG, SETS)
+        g2 = res.gain.carried_to(model, s2)
+        chk = check_certificate(g2, model.A(s2), model.B(s2), e, cfg.patch.chi * e, cfg.patch.tau, cfg, sets)
         assert chk.lmi_ok, chk.lambda_min
         # without carrying, a gain solved at another attitude generally is not a patch at A(s2)
     far = s.copy()
     far[1:4] = (0.5, -0.5, 2.0)
-    raw = check_certificate(res.gain, MODEL.A(far), MODEL.B(far), e, CFG.patch.chi * e, CFG.patch.tau, CFG, SETS)
-    carried = check_certificate(res.gain.carried_to(MODEL, far), MODEL.A(far), MODEL.B(far), e, CFG.patch.chi * e,
-                                CFG.patch.tau, CFG, SETS)
-    assert carried.lmi_ok and raw.lambda_min["decrease"] <= carried.lambda_min["decrease"]
+    raw = check_certificate(res.gain, model.A(far), model.B(far), e, cfg.patch.chi * e, cfg.patch.tau, cfg, sets)
+    carried = check_certificate(res.gain.carried_to(model, far), model.A(far), model.B(far), e, cfg.patch.chi * e,
+                                cfg.patch.tau, cfg, sets)
+    assert carried.lmi_ok and raw.lambda_min["decrease"] < carried.lambda_min["decrease"]
 
 
 def test_check_rejects_a_perturbed_gain() -> None:

@@ -32,7 +32,7 @@ def test_best_gamma_maximises_the_decay_factor() -> None:
 
 @pytest.mark.parametrize("disc", ["euler", "zoh"])
 def test_model_structure_and_frame_invariance(disc: str) -> None:
-    m = TeacherModel(period=0.02, discretization=disc)
+    m = TeacherModel(period=0.02, rotate=True, discretization=disc)
     s = np.array([0.31, 0.2, -0.15, 1.1, 0.4, 0.0, 0.0, 0.1, -0.2, 0.3])
     a, b = m.A(s), m.B(s)
     assert a[0, 6] == pytest.approx(0.02) and np.allclose(a[1:4, 7:10], 0.02 * rotation_rpy(0.2, -0.15, 1.1))
@@ -87,3 +87,58 @@ def test_validation_dimensions_and_unknown_keys() -> None:
         load_teacher_config("default", {"sets": {"c": [0.15]}})
     with pytest.raises(ConfigError, match="unknown key"):
         load_teacher_config("default", {"patch": {"tua": 3}})
+
+
+def _euler_rates(quat: np.ndarray, w_body: np.ndarray, dt: float = 1e-5) -> np.ndarray:
+    """d(roll, pitch, yaw)/dt of a body turning at ``w_body`` (rad/s, body frame), by finite difference of the
+    integrated quaternion (the same Euler convention the estimator reports)."""
+    from rtl_common.geometry import quat_to_rpy
+    ang = float(np.linalg.norm(w_body)) * dt
+    axis = w_body / np.linalg.norm(w_body)
+    dq = np.concatenate(([math.cos(ang / 2)], math.sin(ang / 2) * axis))
+    w1, x1, y1, z1 = quat
+    w2, x2, y2, z2 = dq
+    q2 = np.array([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2, w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+                   w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2])
+    d = quat_to_rpy(q2) - quat_to_rpy(quat)
+    return ((d + math.pi) % (2 * math.pi) - math.pi) / dt
+
+
+def _attitude_rate_errors(profile: str, yaw_span: float, n: int = 200) -> np.ndarray:
+    """Per random state (|roll|, |pitch| <= 0.2 rad, yaw in +-yaw_span, body rates in +-1 rad/s): the larger
+    error (rad/s) of the roll and pitch rates that A(s)'s attitude rows predict from the state's angular
+    velocity (heading frame, as ``RobotState.s`` has it) against the true Euler rates."""
+    from rtl_locomotion.state import RobotState
+    model = load_teacher_config(profile).teacher_model()
+    rng = np.random.default_rng(3)
+    out = []
+    for _ in range(n):
+        r, p, y = (*rng.uniform(-0.2, 0.2, 2), rng.uniform(-yaw_span, yaw_span))
+        cr, sr, cp, sp, cy, sy = (math.cos(r / 2), math.sin(r / 2), math.cos(p / 2), math.sin(p / 2),
+                                  math.cos(y / 2), math.sin(y / 2))
+        quat = np.array([cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
+                         cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy])
+        w_body = rng.uniform(-1.0, 1.0, 3)
+        st = RobotState(0.0, np.zeros(3), 0.3, quat, np.array([r, p, y]), np.zeros(3), w_body)
+        s = st.s
+        predicted = model.A(s)[1:4, 7:10] @ s[7:10] / model.period
+        true = _euler_rates(quat, w_body)
+        out.append(np.abs(predicted - true)[:2].max())
+    return np.array(out)
+
+
+@pytest.mark.parametrize("profile", ["default", "wild"])
+def test_attitude_rows_predict_the_euler_rates_at_any_heading(profile: str) -> None:
+    # the state's angular velocity is in the heading frame: its map to (roll, pitch, yaw) rates does not
+    # depend on yaw, and is the identity to first order in roll and pitch (1 / cos(pitch) <= 1.02 here)
+    err = _attitude_rate_errors(profile, math.pi)
+    assert err.max() < 0.03, err.max()               # rad/s, against rates up to 1 rad/s per axis
+
+
+def test_the_papers_rotation_mismaps_heading_frame_rates_once_the_robot_turns() -> None:
+    # R(roll, pitch, yaw) turns the heading-frame rates by the heading (and tilts them by roll and pitch):
+    # the roll and pitch rates it predicts are off by tenths of a rad/s near yaw 0, by about 1 rad/s at
+    # any heading
+    near = _attitude_rate_errors("paper", 0.05)
+    wide = _attitude_rate_errors("paper", math.pi)
+    assert np.median(near) < 0.2 and np.median(wide) > 0.6, (np.median(near), np.median(wide))

@@ -64,10 +64,16 @@ class TeacherModel:
     ``B`` acts on velocities only. ``"zoh"`` is the exact sampled model of the double integrators under
     an acceleration held over the step: ``h <- h + T vz + T^2/2 a_z`` and
     ``rpy <- rpy + T R w + T^2/2 R a_w`` (same ``A``).
+
+    ``R`` is ``R(roll, pitch, yaw)`` of ``s(k)`` with ``rotate`` (the paper's), else the identity. The state's
+    angular velocity ``w`` is in the heading frame, and heading-frame rates map to Euler rates by
+    ``[[1/cos(pitch), 0, 0], [0, 1, 0], [tan(pitch), 0, 1]]``: the identity to first order, at any yaw.
+    The paper's ``R`` turns that map by the heading (it belongs with world-frame rates), so at a heading
+    of 90 degrees the model has the roll rate drive the pitch.
     """
 
     period: float
-    rotate: bool = True
+    rotate: bool = False
     discretization: str = "euler"
 
     def rotation(self, s: np.ndarray) -> np.ndarray:
@@ -270,7 +276,9 @@ class ModelConfig:
     """The real-time model ``A(s(k)), B`` (paper Section IV-C)."""
 
     period: float = spec(0.02, gt=0.0, le=0.1, doc="T, s: sampling period of the model (= the control period)")
-    rotate: bool = spec(True, doc="use R(roll, pitch, yaw) of s(k) in A; false: identity (for studies only)")
+    rotate: bool = spec(False, doc="A's attitude rows: rpy <- rpy + T R(roll, pitch, yaw) w, the paper's; false: "
+                             "rpy <- rpy + T w, the map of heading-frame rates to Euler rates to first order "
+                             "(our profiles: R turns it by the heading)")
     discretization: str = spec("euler", choices=("euler", "zoh"),
                                doc="euler: the paper's B; zoh: exact sampled double integrators (T^2/2 on h, rpy)")
 

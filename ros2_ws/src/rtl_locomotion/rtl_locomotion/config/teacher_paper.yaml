@@ -7,7 +7,7 @@
 profile: paper
 model:
   period: 0.02
-  rotate: true
+  rotate: true              # the paper's R(roll, pitch, yaw) of s(k) (see teacher.yaml)
   discretization: euler
 sets:
   C:

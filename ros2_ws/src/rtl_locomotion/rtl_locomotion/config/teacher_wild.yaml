@@ -14,7 +14,9 @@
 profile: wild
 model:
   period: 0.02              # T, s: the control period (50 Hz)
-  rotate: true              # A uses R(roll, pitch, yaw) of s(k)
+  rotate: false             # rpy <- rpy + T w: the state's w is in the heading frame, whose map to the
+                            # Euler rates is the identity to first order at any yaw. true: the paper's
+                            # R(roll, pitch, yaw), which turns that map by the heading (docs/teacher.md)
   discretization: zoh       # euler: the paper's B; zoh: + T^2/2 on h and rpy
 sets:
   C:                        # safety rows over e = [h, roll, pitch, yaw, vx, vy, vz, wx, wy, wz]
