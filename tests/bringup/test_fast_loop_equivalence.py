@@ -18,9 +18,15 @@ from rtl_interfaces.msg import CoordinatorStatus
 from rtl_locomotion.student.config import load_student_config
 
 SECONDS = 10.0
-# m/s^2 and rad/s^2. Measured: max 1.1e-4 over the 10 s (the LMI solver's and float32 actor's
-# rounding on inputs that differ in the last bits); a wiring or timing difference gives O(1).
-TOLERANCE = 1e-3
+# m/s^2 and rad/s^2. The inputs of the two differ in the last bits (the messages), and the start-up's
+# teacher window amplifies that: its uncertified re-solves, then an adopted gain that drives the roll
+# against the +-20 rad/s^2 limit for 0.9 s. Measured in one process (session 14): perturbing the joint
+# angles by 1e-13 (relative) moved the actions by 2.6e-7 at tick 1, 1.1e-4 at tick 13 and 1.55e-2 at
+# most (the same with 1e-11); the graph against the fast loop: 2.7e-5 up to tick 12, 1.55e-2 at most.
+# A wiring or timing difference gives O(1) from the tick it starts, and changes the reasons.
+TOLERANCE_START = 1e-3      # the first START_TICKS, before the amplification
+START_TICKS = 10
+TOLERANCE = 5e-2
 DETERMINISTIC_TEACHER = "{worker: {mode: inline, ahead: false}, solver: {wall_clock_budgets: false}}"
 
 
@@ -69,6 +75,7 @@ def test_fast_loop_and_ros_graph_apply_the_same_actions_for_10_s() -> None:
     a_fast = np.array([fast[k][0] for k in ticks])
     a_ros = np.array([ros[k][0] for k in ticks])
     diff = np.abs(a_fast - a_ros).max(axis=1)
+    assert diff[:START_TICKS].max() <= TOLERANCE_START, diff[:START_TICKS]
     bad = diff > TOLERANCE
     first = int(np.argmax(bad)) if np.any(bad) else None
     assert first is None, (f"first difference at tick {ticks[first]}: fast {a_fast[first]} ({fast[ticks[first]][1]}) "
