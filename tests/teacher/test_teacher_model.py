@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import math
 
+import mujoco
 import numpy as np
 import pytest
 
@@ -91,15 +92,10 @@ def test_validation_dimensions_and_unknown_keys() -> None:
 
 def _euler_rates(quat: np.ndarray, w_body: np.ndarray, dt: float = 1e-5) -> np.ndarray:
     """d(roll, pitch, yaw)/dt of a body turning at ``w_body`` (rad/s, body frame), by finite difference of the
-    integrated quaternion (the same Euler convention the estimator reports)."""
+    quaternion MuJoCo integrates (in the Euler convention the estimator reports)."""
     from rtl_common.geometry import quat_to_rpy
-    ang = float(np.linalg.norm(w_body)) * dt
-    axis = w_body / np.linalg.norm(w_body)
-    dq = np.concatenate(([math.cos(ang / 2)], math.sin(ang / 2) * axis))
-    w1, x1, y1, z1 = quat
-    w2, x2, y2, z2 = dq
-    q2 = np.array([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2, w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-                   w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2])
+    q2 = np.array(quat, dtype=float)
+    mujoco.mju_quatIntegrate(q2, np.asarray(w_body, dtype=float), dt)
     d = quat_to_rpy(q2) - quat_to_rpy(quat)
     return ((d + math.pi) % (2 * math.pi) - math.pi) / dt
 
@@ -113,17 +109,13 @@ def _attitude_rate_errors(profile: str, yaw_span: float, n: int = 200) -> np.nda
     rng = np.random.default_rng(3)
     out = []
     for _ in range(n):
-        r, p, y = (*rng.uniform(-0.2, 0.2, 2), rng.uniform(-yaw_span, yaw_span))
-        cr, sr, cp, sp, cy, sy = (math.cos(r / 2), math.sin(r / 2), math.cos(p / 2), math.sin(p / 2),
-                                  math.cos(y / 2), math.sin(y / 2))
-        quat = np.array([cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
-                         cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy])
+        rpy = np.array([*rng.uniform(-0.2, 0.2, 2), rng.uniform(-yaw_span, yaw_span)])
+        quat = np.zeros(4)
+        mujoco.mju_euler2Quat(quat, rpy, "XYZ")          # Rz(yaw) Ry(pitch) Rx(roll), body -> world
         w_body = rng.uniform(-1.0, 1.0, 3)
-        st = RobotState(0.0, np.zeros(3), 0.3, quat, np.array([r, p, y]), np.zeros(3), w_body)
-        s = st.s
+        s = RobotState(0.0, np.zeros(3), 0.3, quat, rpy, np.zeros(3), w_body).s
         predicted = model.A(s)[1:4, 7:10] @ s[7:10] / model.period
-        true = _euler_rates(quat, w_body)
-        out.append(np.abs(predicted - true)[:2].max())
+        out.append(np.abs(predicted - _euler_rates(quat, w_body))[:2].max())
     return np.array(out)
 
 
