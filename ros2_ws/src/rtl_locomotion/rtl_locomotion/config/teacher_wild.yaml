@@ -6,10 +6,10 @@
 # Load with rtl_locomotion.teacher_model.load_teacher_config("wild").
 # Measured (`rtl teacher coverage wild --grid 3 --samples 1`: 1040 states of S \ L): certified 53.8 % at
 # zero attitude, 89.0 % over random roll/pitch/yaw in +-0.2 rad; all failures are containment.
-# `rtl teacher stress --profile wild` (60 s, no pushes, seeds 0-7 and 1000-1003): the random student in A
-# stays up on 11 of 12 seeds, the one at A's forward limit on 11 of 12 (without the student authority:
-# 12 of 12 and 3 of 12; the default profile: 0 of 2 each). Session 14, seeds 0-79 (160 runs): 152 up (the
-# random student 78 of 80, max_vx 74 of 80), against 137 with model.rotate: true.
+# `rtl teacher stress --profile wild` (60 s, no pushes, seeds 0-79, 160 runs, session 14): 152 up (the
+# random student in A 78 of 80, the one at A's forward limit 74 of 80), against 137 with model.rotate: true.
+# Earlier (session 9, seeds 0-7 and 1000-1003): 11 of 12 each; without the student authority 12 of 12 and
+# 3 of 12; the default profile falls with both bad students.
 # In runtime learning on the wild course an earlier version (guards, coupled gains) made the
 # physics-prior student fall where the default profile did not: not a default.
 profile: wild
