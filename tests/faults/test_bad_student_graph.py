@@ -1,6 +1,5 @@
-"""Issue 5's bad students over DDS: the random student in A for 60 s on the wild course, the teacher on
-(the test takes the student's kind as a parameter; the one at A's forward limit is not in the suite,
-see below).
+"""Issue 5's bad students over DDS: the random student in A and the one at A's forward limit
+(`max_vx`), each for 60 s on the wild course, the teacher on.
 
 The real launch (runtime graph, wild world without its push schedule, lockstep), a scripted student in
 place of the HP-Student, the teacher and the coordinator on the `wild` profile (attitude rows, rate
@@ -21,9 +20,10 @@ SECONDS = 60.0
 STUDENT_REASONS = ("student", "student_limited")
 
 
-# max_vx held the robot up over DDS in 3 of 4 runs on seed 0 (one full-suite run fell at 23.1 s: DDS runs
-# differ), so only the random student is part of the suite; `rtl teacher stress` measures both.
-@pytest.mark.parametrize("kind", ["random"])
+# Seed 0 of both. Before the teacher's model fix of session 14 (docs/teacher.md, fourteenth integration)
+# max_vx fell in 1 of 4 DDS runs and was left out; after it, it stayed up in 4 of 4 (session 15, with two
+# learning runs loading both cores). `rtl teacher stress` measures both students over 160 runs.
+@pytest.mark.parametrize("kind", ["random", "max_vx"])
 def test_bad_student_does_not_bring_the_robot_down(tmp_path: Path, kind: str) -> None:
     prof = base_profile()
     prof["world"] = world_with_pushes(tmp_path, [])      # the student is the only disturbance
