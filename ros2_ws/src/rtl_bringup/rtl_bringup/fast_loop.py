@@ -244,6 +244,8 @@ class FastLoop:
         self._goal: tuple[float, float] | None = None
         self._nav_done = False
         self._n_imu = max(1, int(round(1.0 / (self.sim.cfg.rates.imu_hz * self.sim.dt))))
+        self._qd_steps = np.zeros((self.sim.steps_per_tick, len(self.sim.limits.names)))
+        self._tau_steps = np.zeros_like(self._qd_steps)
         self._camera_every = (max(1, int(round(1.0 / (self.sim.cfg.camera.rate_hz * self.sim.dt))))
                               if self.opts.navigation else 0)
 
@@ -386,19 +388,22 @@ class FastLoop:
     def _advance(self) -> float:
         """Physics up to the next control tick, feeding the IMU; the mean motor power (W)."""
         sim = self.sim
-        p = 0.0
         n = sim.steps_per_tick
-        for _ in range(n):
+        qd_steps, tau_steps = self._qd_steps, self._tau_steps      # (n, 12): one row per physics step
+        estimate = self.opts.state_source == "estimator"
+        for i in range(n):
             sim.step(1)
-            if self.opts.state_source == "estimator" and sim.physics_steps % self._n_imu == 0:
+            if estimate and sim.physics_steps % self._n_imu == 0:
                 imu = sim.imu()
                 stamp = wire_time(imu.stamp)
                 if not (self.opts.imu_outages and _inside(stamp, self.opts.imu_outages)):
                     self.estimator.predict(stamp, imu.quat_wxyz, imu.gyro, imu.acc)
                     if self.fallback is not None:
                         self.fallback.imu(stamp, imu.quat_wxyz, imu.gyro, imu.acc)
-            qd, tau = sim.joint_velocity_torque()
-            p += float(motor_power_samples(tau, qd))
+            qd_steps[i], tau_steps[i] = sim.joint_velocity_torque()
+        p = 0.0
+        for sample in motor_power_samples(tau_steps, qd_steps).tolist():   # summed in step order
+            p += sample
         return p / n
 
     # -- a whole episode -------------------------------------------------------------------
