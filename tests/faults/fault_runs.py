@@ -29,7 +29,7 @@ PROFILES = REPO / "ros2_ws/src/rtl_bringup/rtl_bringup/config/profiles"
 WORLDS = REPO / "ros2_ws/src/rtl_sim_bridge/rtl_sim_bridge/config/worlds"
 ACCEL = "geometry_msgs/msg/AccelStamped"
 DURATION_S = 8.0           # sim s after arming
-FAULT_AT_S = 6.5           # sim s (arming is at about 3.7 s)
+FAULT_AT_S = 6.5           # sim s (arming has come at 1.3-7.8 s: the health check passes at 1 s at the earliest)
 
 
 def base_profile() -> dict[str, Any]:
@@ -102,6 +102,7 @@ class Run:
     pids: dict[str, int] = field(default_factory=dict)
     acted_at: float | None = None          # sim s at which the test's action ran
     duration_s: float = DURATION_S         # sim s after arming the profile asked for
+    until_s: float | None = None           # sim s at which the test stopped the launch (SIGINT), if it did
 
     @property
     def armed_at(self) -> float:
@@ -114,10 +115,17 @@ class Run:
 
 
 def launch(tmp: Path, prof: dict[str, Any], act_at_s: float | None = None,
-           act: Callable[[dict[str, int]], None] | None = None, timeout_s: float = 240.0) -> Run:
+           act: Callable[[dict[str, int]], None] | None = None, timeout_s: float = 240.0,
+           until_s: float | None = None) -> Run:
     """Run the profile through ``rtl launch``; call ``act(pids)`` once sim time passes ``act_at_s``
-    (read from the launcher's progress, i.e. within about 0.1 s of wall time)."""
+    (read from the launcher's progress, i.e. within about 0.1 s of wall time).
+
+    ``until_s``: stop the launch (SIGINT, its Ctrl-C) once sim time passes this, whenever it armed: for
+    a fault at a fixed sim time, which ``duration_s`` (counted from arming, which has come at 1.0-7.8 s)
+    cannot reach reliably; ``duration_s`` is then only a backstop."""
     prof = copy.deepcopy(prof)
+    if until_s is not None:
+        prof["duration_s"] = max(float(prof["duration_s"]), until_s + 10.0)
     prof["output_dir"] = str(tmp / "runs")
     path = tmp / "profile.yaml"
     path.write_text(yaml.safe_dump(prof, sort_keys=False))
@@ -129,7 +137,7 @@ def launch(tmp: Path, prof: dict[str, Any], act_at_s: float | None = None,
                             start_new_session=True)
     lines: list[str] = []
     pids: dict[str, int] = {}
-    state: dict[str, Any] = {"acted_at": None}
+    state: dict[str, Any] = {"acted_at": None, "stopped": False}
 
     def pump() -> None:
         assert proc.stdout is not None
@@ -143,6 +151,9 @@ def launch(tmp: Path, prof: dict[str, Any], act_at_s: float | None = None,
                     and float(m.group(1)) >= act_at_s:
                 state["acted_at"] = float(m.group(1))
                 act(pids)
+            if m and until_s is not None and not state["stopped"] and float(m.group(1)) >= until_s:
+                state["stopped"] = True
+                os.kill(proc.pid, signal.SIGINT)
 
     reader = threading.Thread(target=pump, daemon=True)
     reader.start()
@@ -161,7 +172,7 @@ def launch(tmp: Path, prof: dict[str, Any], act_at_s: float | None = None,
     dirs = sorted(p for p in runs.iterdir() if p.is_dir()) if runs.is_dir() else []
     bag = next((p for p in dirs if not p.name.endswith(("-coordinator", "-student"))), None)
     own = next((p for p in dirs if p.name.endswith("-coordinator")), None)
-    return Run(rc, "".join(lines), bag, own, pids, state["acted_at"], float(prof["duration_s"]))
+    return Run(rc, "".join(lines), bag, own, pids, state["acted_at"], float(prof["duration_s"]), until_s)
 
 
 def kill(name: str, sig: int = signal.SIGKILL) -> Callable[[dict[str, int]], None]:
@@ -266,7 +277,10 @@ def assert_common(run: Run, rb: Readback, t_fault: float, want_reasons: tuple[st
     named elsewhere), the bag complete (``status_gap_s``: decisions the fault itself prevented)."""
     assert rb.fall_time() is None, f"fell at {rb.fall_time()} s\n{run.tail()}"
     assert rb.clock.size and rb.clock[-1] >= t_fault + 2.0, (rb.clock[-1:], run.tail())
-    assert f"ran {run.duration_s:g} s of sim time: stopping" in run.out, run.tail()
+    if run.until_s is None:
+        assert f"ran {run.duration_s:g} s of sim time: stopping" in run.out, run.tail()
+    else:
+        assert "SIGINT: stopping" in run.out and rb.clock[-1] >= run.until_s, (rb.clock[-1:], run.tail())
     after = rb.reasons_after(t_fault)
     named = [r for r in after if any(w in r for w in want_reasons)]
     assert named or not want_reasons, f"no tick after {t_fault} s names {want_reasons}: {sorted(set(after))}"

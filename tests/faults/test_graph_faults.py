@@ -29,7 +29,7 @@ def test_estimator_stalls_for_half_a_second(tmp_path: Path) -> None:
     prof = base_profile()
     add_relay(prof, "sensing", [("/state/error", ERROR), ("/state/odom", ODOM)],
               {"kind": "drop", "start_s": stall_at, "duration_s": 0.5})
-    run = launch(tmp_path, prof)
+    run = launch(tmp_path, prof, until_s=stall_at + 2.5)
     assert run.rc == 0, run.tail()
     assert run.armed_at < stall_at, (run.armed_at, run.tail())
     rb = read_run(run.bag)
@@ -62,12 +62,12 @@ def test_imu_stops(tmp_path: Path) -> None:
 
 def test_point_cloud_stops(tmp_path: Path) -> None:
     prof = base_profile()
-    # ends about 2 s after the braking stop: trotting in place on the rough ground for longer is the
-    # teacher's open problem, not this fault's (one run of two fell 5 s after the stop, in a teacher window)
-    prof["duration_s"] = 6.0
     add_relay(prof, "sim_bridge", [("/camera/points", CLOUD)], {"kind": "drop", "start_s": FAULT_AT_S},
               consumer="sensing")
-    run = launch(tmp_path, prof)
+    # ends about 2 s after the braking stop (blind at about 7.5 s), whenever the graph armed: trotting in
+    # place on the rough ground for longer is the teacher's open problem, not this fault's (one run of two
+    # fell 5 s after the stop, in a teacher window)
+    run = launch(tmp_path, prof, until_s=FAULT_AT_S + 3.0)
     assert run.rc == 0, run.tail()
     rb = read_run(run.bag)
     assert_common(run, rb, FAULT_AT_S, ())
@@ -149,13 +149,14 @@ def test_push_beyond_the_learning_margin(tmp_path: Path) -> None:
     # -0.62 from -0.05 ... -0.11), so it leaves L (|e_vx| <= 0.28) from anywhere in L's upper 90 %
     # The world schedules the push in absolute sim time, so it comes as late as the stall above: a slow
     # start-up has armed at 7.8 s, and a push before arming meets the stand pose, not the teacher.
-    # The run goes on DURATION_S after arming (to 11.7 s at the earliest), past the checks' last second.
+    # The run is stopped 2.5 s after the push whenever it armed (an idle machine has armed at 1.3 s, and
+    # DURATION_S after that ended the run before the checks' last second).
     push_at = FAULT_AT_S + 2.0
     prof = base_profile()
     prof["world"] = world_with_pushes(tmp_path, [{"time_s": push_at, "force_n": [-100.0, 0.0, 0.0],
                                                   "duration_s": 0.1}])
     node(prof, "sim_bridge")["params"]["overrides"] = "{pushes: true}"      # this push, and only this one
-    run = launch(tmp_path, prof)
+    run = launch(tmp_path, prof, until_s=push_at + 2.5)
     assert run.rc == 0, run.tail()
     assert run.armed_at < push_at, (run.armed_at, run.tail())
     rb = read_run(run.bag)
