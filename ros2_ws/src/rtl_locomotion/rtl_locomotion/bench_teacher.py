@@ -81,8 +81,12 @@ def _pct(values: list[float], q: float) -> float:
 
 
 def bench_teacher(profile: str = "default", n_grid: int = 30, n_attitude: int = 30, n_general: int = 30,
-                  seed: int = 0, reference: bool = True) -> dict[str, object]:
+                  seed: int = 0, reference: bool = True, repeats: int = 3) -> dict[str, object]:
     """Solve-time p50/p99 of our LMI path next to the reference's, on the same states, and the ratio.
+
+    Each state is solved ``repeats`` times by each side and its fastest time kept (as ``timeit`` does), so
+    the percentiles over states measure the states, not a pause of the machine: with one solve per
+    state, the p99 (the slowest of 90) moved between 29 and 103 ms from run to run on one machine.
 
     Returns a dict with ``ours_p50_ms``, ``ours_p99_ms``, ``ref_p50_ms``, ``ref_p99_ms``, ``ratio_p50``,
     ``ratio_p99`` (reference / ours), per-kind p50s, the certificate-check time and the agreement of
@@ -102,18 +106,20 @@ def bench_teacher(profile: str = "default", n_grid: int = 30, n_attitude: int = 
     agree = feasible_ours = feasible_ref = 0
     for e, s, kind in states:
         e_star = sets.patch_centre(e, cfg.patch.chi, cfg.patch.centre == "rest")
-        out = solve_patch(ours, cfg, s, e, e_star, cfg.patch.tau, budget_s=1.0)
+        runs = [solve_patch(ours, cfg, s, e, e_star, cfg.patch.tau, budget_s=1.0) for _ in range(max(1, repeats))]
+        out = min(runs, key=lambda o: o.elapsed_s)
         t_ours.append(out.elapsed_s)
         per_kind.setdefault(kind, []).append(out.elapsed_s)
         stages.append(out.stage)
         ok = False
         if out.check is not None:
-            t_check.append(out.check.elapsed_s)
-            t_lmi_check.append(out.check.lmi_elapsed_s)
+            t_check.append(min(o.check.elapsed_s for o in runs if o.check is not None))
+            t_lmi_check.append(min(o.check.lmi_elapsed_s for o in runs if o.check is not None))
             ok = out.check.theorem1
         feasible_ours += ok
         if reference:
-            status, dt = reference_solve(cfg, s, e, e_star, ref_solver)
+            tries = [reference_solve(cfg, s, e, e_star, ref_solver) for _ in range(max(1, repeats))]
+            status, dt = tries[0][0], min(t for _, t in tries)
             t_ref.append(dt)
             per_kind.setdefault(f"ref_{kind}", []).append(dt)
             ref_ok = status in ("optimal", "optimal_inaccurate")
@@ -121,7 +127,7 @@ def bench_teacher(profile: str = "default", n_grid: int = 30, n_attitude: int = 
             agree += ref_ok == ok
     ms = lambda v: 1e3 * v  # noqa: E731
     out: dict[str, object] = {
-        "profile": cfg.profile, "states": len(states), "reference_solver": ref_solver,
+        "profile": cfg.profile, "states": len(states), "repeats": max(1, repeats), "reference_solver": ref_solver,
         "ours_p50_ms": ms(_pct(t_ours, 50)), "ours_p99_ms": ms(_pct(t_ours, 99)),
         "check_p50_us": 1e6 * _pct(t_check, 50), "check_p99_us": 1e6 * _pct(t_check, 99),
         "lmi_check_p50_us": 1e6 * _pct(t_lmi_check, 50),
@@ -141,7 +147,7 @@ def run(report) -> None:  # noqa: ANN001 - bench/run.py's reporter
     """``make bench`` section."""
     r = bench_teacher()
     report("teacher LMI solve, ours (p50 / p99)", f"{r['ours_p50_ms']:.2f} / {r['ours_p99_ms']:.2f} ms",
-           f"{r['states']} states")
+           f"{r['states']} states, each the best of {r['repeats']} solves (both sides)")
     report(f"teacher LMI solve, reference cvxpy+{r['reference_solver']} rebuilt (p50 / p99)",
            f"{r['ref_p50_ms']:.1f} / {r['ref_p99_ms']:.1f} ms", "same states")
     report("teacher LMI solve, speed-up (p50 / p99)", f"{r['ratio_p50']:.1f} x / {r['ratio_p99']:.1f} x",
