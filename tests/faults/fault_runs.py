@@ -121,7 +121,7 @@ def launch(tmp: Path, prof: dict[str, Any], act_at_s: float | None = None,
     (read from the launcher's progress, i.e. within about 0.1 s of wall time).
 
     ``until_s``: stop the launch (SIGINT, its Ctrl-C) once sim time passes this, whenever it armed: for
-    a fault at a fixed sim time, which ``duration_s`` (counted from arming, which has come at 1.0-7.8 s)
+    a fault at a fixed sim time, which ``duration_s`` (counted from arming, which has come at 1.3-7.8 s)
     cannot reach reliably; ``duration_s`` is then only a backstop."""
     prof = copy.deepcopy(prof)
     if until_s is not None:
