@@ -79,7 +79,8 @@ def _stand(seconds: float, seed: int = 0, world: str = "wild") -> list[Odometry]
             probe() as p:
         p.listen("/sim/ground_truth/odom", Odometry)
         p.listen("/joint_commands", JointCommands)
-        ready = lambda: p.count_publishers("/joint_commands") >= 1 and p.count_subscribers("/joint_states") >= 1  # noqa: E731
+        ready = lambda: (p.count_publishers("/joint_commands") >= 1 and p.count_subscribers("/joint_states") >= 1  # noqa: E731
+                         and p.count_publishers("/sim/ground_truth/odom") >= 1)
         assert p.spin_until(ready, 30.0, procs), "joint hold not discovered"
         assert call(p, SetBool, "/sim/pause", SetBool.Request(data=False), procs).success
         end_stamp = seconds - 1e-6
@@ -103,7 +104,11 @@ def test_same_seed_same_ground_truth_trajectory() -> None:
     ta = {secs(m.header.stamp): m.pose.pose.position for m in a}
     tb = {secs(m.header.stamp): m.pose.pose.position for m in b}
     common = sorted(set(ta) & set(tb))
-    assert len(common) >= 0.9 * 2.0 * CFG.rates.ground_truth_hz
+    # The probe may still be matching the bridge's writer for the first few hundred ms of a run (seen:
+    # nothing from 0.08 to 0.46 s), so the samples compared are those of the last 1.5 s, and both runs
+    # must have all but 10 % of them.
+    late = [t for t in common if t >= 0.5]
+    assert len(late) >= 0.9 * 1.5 * CFG.rates.ground_truth_hz, f"{len(late)} common samples after 0.5 s"
     diff = max(max(abs(ta[t].x - tb[t].x), abs(ta[t].y - tb[t].y), abs(ta[t].z - tb[t].z)) for t in common)
     assert diff < 1e-9, f"trajectories differ by {diff} m"
 
