@@ -1,8 +1,10 @@
 """The fast loop and the ROS graph make the same decisions (issue #6 item 3).
 
 Same world and seed, the shipped student frozen (no learning, no exploration), the teacher
-deterministic (inline solve-ahead, no wall-clock budgets), lockstep: the applied action of every
-tick over 10 s of sim time must agree between the one-process loop and the nodes over DDS.
+deterministic (inline, no solving ahead, no wall-clock budgets), lockstep: the applied action of every
+tick over 10 s of sim time must be the same, to the bit, in the one-process loop and in the nodes over DDS.
+(`tests/faults/test_bad_student_graph.py` checks the same over 60 s of the wild course, through the
+launcher's repeatable start.)
 """
 from __future__ import annotations
 
@@ -18,15 +20,11 @@ from rtl_interfaces.msg import CoordinatorStatus
 from rtl_locomotion.student.config import load_student_config
 
 SECONDS = 10.0
-# m/s^2 and rad/s^2. The inputs of the two differ in the last bits (the messages), and the start-up's
-# teacher window amplifies that: its uncertified re-solves, then an adopted gain that drives the roll
-# against the +-20 rad/s^2 limit for 0.9 s. Measured in one process (session 14): perturbing the joint
-# angles by 1e-13 (relative) moved the actions by 2.6e-7 at tick 1, 1.1e-4 at tick 13 and 1.55e-2 at
-# most (the same with 1e-11); the graph against the fast loop: 2.7e-5 up to tick 12, 1.55e-2 at most.
-# A wiring or timing difference gives O(1) from the tick it starts, and changes the reasons.
-TOLERANCE_START = 1e-3      # the first START_TICKS, before the amplification
-START_TICKS = 10
-TOLERANCE = 5e-2
+# The two are equal to the bit: every component reads the very numbers its node reads off the wire (stamps
+# through `wire_time`, the leg controller's velocity through the body-frame twist of /state/odom with
+# `wire_velocity`). Before that round trip was reproduced (session 17) the actions differed by 3.6e-15 at
+# tick 1, and the start-up's teacher window amplified that to 1.5e-2 by tick 100: the walk is chaotic, so
+# any tolerance would hide a real difference sooner or later. A wiring or timing difference gives O(1).
 DETERMINISTIC_TEACHER = "{worker: {mode: inline, ahead: false}, solver: {wall_clock_budgets: false}}"
 
 
@@ -75,8 +73,7 @@ def test_fast_loop_and_ros_graph_apply_the_same_actions_for_10_s() -> None:
     a_fast = np.array([fast[k][0] for k in ticks])
     a_ros = np.array([ros[k][0] for k in ticks])
     diff = np.abs(a_fast - a_ros).max(axis=1)
-    assert diff[:START_TICKS].max() <= TOLERANCE_START, diff[:START_TICKS]
-    bad = diff > TOLERANCE
+    bad = diff > 0.0
     first = int(np.argmax(bad)) if np.any(bad) else None
     assert first is None, (f"first difference at tick {ticks[first]}: fast {a_fast[first]} ({fast[ticks[first]][1]}) "
                            f"vs graph {a_ros[first]} ({ros[ticks[first]][1]}); max {diff.max():.3g}")

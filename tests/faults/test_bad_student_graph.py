@@ -1,11 +1,14 @@
-"""Issue 5's bad student over DDS: the random student in A for 60 s on the wild course, the teacher on
-(the student at A's forward limit, `max_vx`, is not held up reliably over DDS: see below).
+"""Issue 5's bad students over DDS: random actions in A, and a student at A's forward limit (`max_vx`), each
+for 60 s on the wild course, the teacher on.
 
-The real launch (runtime graph, wild world without its push schedule, lockstep), a scripted student in
-place of the HP-Student, the teacher and the coordinator on the `wild` profile (attitude rows, rate
-guards, decoupled gains, probation, student authority). With the default profile the random student
+The real launch (runtime graph, wild world without its push schedule, lockstep) with the launcher's
+repeatable start (`start: paused`: the leg controller armed from tick 0), a scripted student in place of
+the HP-Student, the teacher and the coordinator on the `wild` profile (attitude rows, rate guards,
+decoupled gains, probation, student authority). Each run is also checked against the fast loop's run of
+the same case (`rtl teacher stress`): every applied action and every reason must be the same, to the bit,
+so the stress sweep's 160 runs say what the graph does. With the default profile the random student
 brings the robot down at 23.4 s here, and in the fast loop `max_vx` falls within 16 s on seeds 0 and 1
-(`docs/teacher.md`, eighth and ninth integrations; `rtl teacher stress` measures them).
+(`docs/teacher.md`, eighth and ninth integrations).
 """
 from __future__ import annotations
 
@@ -20,21 +23,37 @@ SECONDS = 60.0
 STUDENT_REASONS = ("student", "student_limited")
 
 
-# Seed 0. max_vx is not in the suite: over DDS it fell in 1 of 4 runs before the teacher's model fix of
-# session 14 (docs/teacher.md, fourteenth integration), stayed up in 4 of 4 after it, and then fell in 2 of
-# 6 runs on an idle machine in session 16 (at 14.8 s in one): DDS runs differ, and issue 5 is open on it.
-# `rtl teacher stress` measures both students over 160 runs.
-@pytest.mark.parametrize("kind", ["random"])
+def _fast_loop_decisions(kind: str) -> dict[int, tuple[np.ndarray, str]]:
+    """The same case in one process: `rtl teacher stress`'s loop (wild teacher profile, inline, no pushes)."""
+    from rtl_bringup.fast_loop import FastLoop, LoopOptions
+    from rtl_bringup.teacher_stress import _Scripted
+
+    loop = FastLoop(LoopOptions(world="wild", seed=0, max_time_s=SECONDS, teacher_profile="wild",
+                                stop_when_done=False, sim_overrides={"pushes": False}), _Scripted(kind, 0))
+    try:
+        res = loop.run_episode(keep_records=True)
+    finally:
+        loop.close()
+    return {r.tick: (np.asarray(r.decision.applied, float), r.decision.reason) for r in res.records}
+
+
+# Seed 0. Before the repeatable start (session 17) max_vx was out of the suite: arming came on a tick set by
+# the health check's wall-clock timing, and it fell in 2 of 6 runs on an idle machine (at 14.8 s in one).
+# `rtl teacher stress` measures both students over 160 runs; issue 5 is open on the falls it finds.
+@pytest.mark.parametrize("kind", ["random", "max_vx"])
 def test_bad_student_does_not_bring_the_robot_down(tmp_path: Path, kind: str) -> None:
     prof = base_profile()
     prof["world"] = world_with_pushes(tmp_path, [])      # the student is the only disturbance
     prof["duration_s"] = SECONDS
     prof["stop_when_done"] = False
+    prof["start"] = "paused"                             # repeatable: armed from tick 0, nothing waits on start-up
     student = node(prof, "student")
     student["module"] = "rtl_locomotion.scripted_student_node"
     student["params"] = {"kind": kind, "seed": 0}
-    # the inline worker without wall-clock budgets: the teacher decides the same whatever the load
-    node(prof, "teacher")["params"] = {"config": "wild", "overrides": "{worker: {mode: inline}, solver: {wall_clock_budgets: false}}"}
+    # the inline worker without solving ahead or wall-clock budgets: the teacher decides the same whatever
+    # the load, and as the fast loop's teacher does (`rtl teacher stress`)
+    node(prof, "teacher")["params"] = {"config": "wild", "overrides": "{worker: {mode: inline, ahead: false}, "
+                                                                      "solver: {wall_clock_budgets: false}}"}
     node(prof, "coordinator")["params"]["teacher_config"] = "wild"
     run = launch(tmp_path, prof, timeout_s=900.0)
     assert run.rc == 0, run.tail()
@@ -51,3 +70,11 @@ def test_bad_student_does_not_bring_the_robot_down(tmp_path: Path, kind: str) ->
     assert sum(r.endswith("student_limited") for r in reasons) >= 5
     on_student = np.array([r in STUDENT_REASONS for r in rb.reasons]) & armed
     assert np.abs(rb.applied[on_student]).max() > 5.0     # large actions did get through at full authority
+    # the graph is the fast loop: the same action and reason on every tick, to the bit
+    fast = _fast_loop_decisions(kind)
+    ticks = np.round(rb.status_t / 0.02).astype(int)
+    common = [(i, k) for i, k in enumerate(ticks) if k in fast]
+    assert len(common) >= 0.99 * SECONDS / 0.02, len(common)
+    differ = [k for i, k in common if not (np.array_equal(rb.applied[i], fast[k][0]) and rb.reasons[i] == fast[k][1])]
+    assert not differ, (f"the graph and the fast loop differ from tick {differ[0]} on ({len(differ)} ticks): "
+                        f"{rb.reasons[ticks.tolist().index(differ[0])]} against {fast[differ[0]][1]}")

@@ -28,12 +28,12 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Callable, Protocol
 
 import numpy as np
 
-from rtl_common.sync import wire_time
+from rtl_common.sync import wire_time, wire_velocity
 from rtl_common.tracking import DefaultReference, desired_state, tracking_error
 from rtl_locomotion.coordinator import Coordinator, Decision, load_coordinator_config
 from rtl_locomotion.joint_hold import hold_targets, load_joint_hold_config
@@ -328,7 +328,9 @@ class FastLoop:
             action = proposal
             source, reason, certified = ("student", "no_teacher", False) if proposal is not None else \
                 ("model", "no_action", False)
-        targets, _diag = self.ctrl.step(t, state, sensed.q, sensed.dq, sensed.contacts, action, vx, wz)
+        # the leg controller node reads its state from /state/odom, whose twist is in the body frame
+        leg_state = replace(state, v_world=wire_velocity(state.quat_wxyz, state.v_world))
+        targets, _diag = self.ctrl.step(t, leg_state, sensed.q, sensed.dq, sensed.contacts, action, vx, wz)
         self.last_leg = LegTick(targets, _diag, sensed.q, sensed.dq)
         power = self._command(targets)
         self._e_ref = self._ref

@@ -17,6 +17,8 @@ PROFILE_DIR = Path(__file__).with_name("config") / "profiles"
 
 
 TAKES = ("world", "seed", "mode", "log_dir")
+BRIDGE_MODULE = "rtl_sim_bridge.bridge_node"
+LEG_CONTROLLER_MODULE = "rtl_locomotion.leg_controller_node"
 
 
 @dataclass
@@ -51,6 +53,11 @@ class LaunchProfile:
     duration_s: float = spec(0.0, ge=0.0, le=86400.0, doc="sim seconds to run after arming; 0: until stopped")
     stop_when_done: bool = spec(True, doc="stop when /nav/status reports the course done")
     arm: bool = spec(True, doc="arm the leg controller once the health check passes")
+    start: str = spec("running", choices=("running", "paused"),
+                      doc="running: the sim runs from its start, arming once the health check passes (on a "
+                          "tick that depends on wall-clock timing); paused (lockstep only): the sim waits until "
+                          "every health topic has a publisher, the leg controller is armed from tick 0 and the "
+                          "run is repeatable")
     record: bool = spec(True, doc="start the recorder node (every topic to MCAP in output_dir)")
     output_dir: str = spec("runs", doc="bags go to <output_dir>/<timestamp>/")
     health: HealthConfig = field(default_factory=HealthConfig)
@@ -68,6 +75,11 @@ class LaunchProfile:
             bad = [k for k in n.takes if k not in TAKES]
             if bad:
                 raise ValueError(f"nodes[{i}].takes: unknown key '{bad[0]}' (allowed: {', '.join(TAKES)})")
+        if self.start == "paused":
+            if self.mode != "lockstep":
+                raise ValueError("start: 'paused' needs mode: lockstep (in realtime the run cannot wait for the graph)")
+            if not any(n.module == BRIDGE_MODULE for n in self.nodes):
+                raise ValueError(f"start: 'paused' needs the sim bridge ({BRIDGE_MODULE}) among the nodes")
 
     def node_params(self, node: NodeSpec, run_stamp: str = "") -> dict[str, Any]:
         """The node's parameters with the ``takes`` keys filled in (``run_stamp``: the run's directory name)."""

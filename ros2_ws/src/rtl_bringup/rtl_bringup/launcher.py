@@ -7,6 +7,10 @@
    and stops with exit code 3.
 3. Arms the robot (`/locomotion/arm`), then runs until ``duration_s`` of sim time, the course is
    done (`/nav/status`), or Ctrl-C / SIGTERM.
+   With ``start: paused`` (lockstep) the sim bridge starts paused instead: the launcher waits until
+   every health topic has a publisher, lets discovery settle, and resumes the sim with the leg
+   controller armed from tick 0; the health check then runs on the walking graph. Nothing then
+   depends on when the nodes came up, so a run is repeatable (the same seed gives the same bag).
 4. Stops: the leg controller first (the bridge then damps the motors), the other nodes in
    reverse start order, the recorder last so the bag is finalised; exit 0. A child that dies on
    its own is reported with its exit code and the launch stops the same way with exit code 1.
@@ -23,11 +27,14 @@ import time
 from pathlib import Path
 from typing import Any
 
-from rtl_common.config import ConfigError
+import yaml
+
+from rtl_common.config import ConfigError, overrides_parameter
 from rtl_common.dds import confine, socket_buffer_note
 
 confine()
 
+from rtl_bringup.launch_profile import BRIDGE_MODULE, LEG_CONTROLLER_MODULE  # noqa: E402
 from rtl_common.ros_convert import seconds_of  # noqa: E402
 
 EXIT_OK, EXIT_CHILD_DIED, EXIT_CONFIG, EXIT_HEALTH = 0, 1, 2, 3
@@ -129,8 +136,11 @@ class Launch:
         stamp = time.strftime("%Y%m%d-%H%M%S")
         for spec in p.nodes:
             params = p.node_params(spec, stamp)
-            if spec.module == "rtl_locomotion.leg_controller_node" and p.arm:
-                params.setdefault("armed", False)
+            if spec.module == LEG_CONTROLLER_MODULE and p.arm:
+                params.setdefault("armed", p.start == "paused")   # paused: armed for tick 0, the sim waits
+            if spec.module == BRIDGE_MODULE and p.start == "paused":
+                over = overrides_parameter(str(params.get("overrides", "")), source=f"{spec.name}: 'overrides'")
+                params["overrides"] = yaml.safe_dump({**over, "start_paused": True}, default_flow_style=True).strip()
             self.procs.append(self.NodeProcess(spec.name, spec.module, params, log=self.log, remaps=spec.remaps))
             self.say(f"started {spec.name} (pid {self.procs[-1].pid}): python -m {spec.module}")
         if p.record:
@@ -195,6 +205,37 @@ class Launch:
             self.say(f"  {t:<28} {got:7.1f} Hz of sim time (expected {want:g})  {state}")
         return False
 
+    def resume_when_ready(self, mon: Monitor, settle_s: float = 1.0) -> bool:
+        """``start: paused``: wait (up to the health timeout) until every health topic has a publisher,
+        ``settle_s`` more wall seconds for the nodes to match each other, then resume the sim."""
+        from std_srvs.srv import SetBool
+
+        h = self.profile.health
+        deadline = time.monotonic() + h.timeout_s
+        last_report = time.monotonic()
+        missing = list(h.topics)
+        while time.monotonic() < deadline:
+            mon.spin(0.2)
+            if self.dead_child() or self.stop_requested:
+                return False
+            missing = [t for t in h.topics if mon.node.count_publishers(t) == 0]
+            if not missing:
+                break
+            if time.monotonic() - last_report > 5.0:
+                last_report = time.monotonic()
+                self.say("sim paused, waiting for publishers of: " + ", ".join(missing))
+        else:
+            self.say(f"graph not up after {h.timeout_s:g} s (sim paused): no publisher of " + ", ".join(missing))
+            return False
+        mon.spin(settle_s)
+        res = mon.call(SetBool, "/sim/pause", SetBool.Request(data=False))
+        if res is None or not res.success:
+            self.say("could not resume the sim (/sim/pause)")
+            return False
+        self.say(f"every health topic has a publisher: sim resumed at sim time {mon.sim_time:.2f} s"
+                 + (", the leg controller armed from tick 0" if self.profile.arm else ""))
+        return True
+
     def stop(self) -> dict[str, int | None]:
         """Leg controller first (motors then damp), the rest in reverse order, recorder last."""
         codes: dict[str, int | None] = {}
@@ -219,6 +260,12 @@ class Launch:
         mon = Monitor(p.health.topics)
         code = EXIT_OK
         try:
+            paused = p.start == "paused"
+            if paused and not self.resume_when_ready(mon):
+                dead = self.dead_child()
+                if dead is not None:
+                    self.say(f"{dead.name} exited with code {dead.proc.returncode} during start-up")
+                return EXIT_CHILD_DIED if dead is not None else (EXIT_OK if self.stop_requested else EXIT_HEALTH)
             if not self.health(mon):
                 dead = self.dead_child()
                 if dead is not None:
@@ -229,12 +276,17 @@ class Launch:
                 else:
                     code = EXIT_HEALTH
                 return code
-            if p.arm:
-                res = mon.call(SetBool, "/locomotion/arm", SetBool.Request(data=True))
-            t_armed = mon.sim_time
-            if p.arm:
-                ok = res is not None and res.success
-                self.say(f"armed at sim time {t_armed:.2f} s" if ok else "could not arm the leg controller")
+            if paused:
+                t_armed = 0.0                       # armed from tick 0 (node parameter)
+                if p.arm:
+                    self.say(f"armed at sim time {t_armed:.2f} s")
+            else:
+                if p.arm:
+                    res = mon.call(SetBool, "/locomotion/arm", SetBool.Request(data=True))
+                t_armed = mon.sim_time
+                if p.arm:
+                    ok = res is not None and res.success
+                    self.say(f"armed at sim time {t_armed:.2f} s" if ok else "could not arm the leg controller")
             next_report = time.monotonic() + self.progress_s
             while True:
                 mon.spin(0.1 if not self.progress_s else min(0.1, self.progress_s))
@@ -273,6 +325,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, help="override the profile's seed")
     parser.add_argument("--mode", choices=("realtime", "lockstep"), help="override the profile's mode")
     parser.add_argument("--duration", type=float, help="sim seconds to run after arming (0: until stopped)")
+    parser.add_argument("--start", choices=("running", "paused"),
+                        help="override the profile's start (paused: lockstep, armed from tick 0, repeatable)")
     parser.add_argument("--no-record", action="store_true", help="do not start the recorder")
     parser.add_argument("--output-dir", help="where bags go (<dir>/<timestamp>/); default: the profile's")
     parser.add_argument("--progress", type=float, default=10.0, metavar="S",
@@ -281,7 +335,7 @@ def main(argv: list[str] | None = None) -> int:
     if not (args.progress >= 0.0):
         parser.error("--progress must be >= 0")
     overrides: dict[str, Any] = {k: v for k, v in (("world", args.world), ("seed", args.seed), ("mode", args.mode),
-                                                    ("duration_s", args.duration),
+                                                    ("duration_s", args.duration), ("start", args.start),
                                                     ("output_dir", args.output_dir)) if v is not None}
     if args.no_record:
         overrides["record"] = False

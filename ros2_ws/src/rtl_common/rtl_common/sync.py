@@ -7,7 +7,11 @@ Optional inputs are handed out as their latest value, whatever its stamp.
 """
 from __future__ import annotations
 
-from typing import Any, Iterable
+from typing import Any, Iterable, Sequence
+
+import numpy as np
+
+from rtl_common.geometry import quat_to_matrix
 
 STAMP_TOLERANCE_S = 1e-4
 
@@ -56,6 +60,15 @@ def stamp_parts(t: float) -> tuple[int, int]:
     """``t`` (s) as a ROS stamp's ``(sec, nanosec)``, rounded to the nanosecond."""
     sec, nanosec = divmod(int(round(t * 1e9)), 1_000_000_000)
     return sec, nanosec
+
+
+def wire_velocity(quat_wxyz: Sequence[float], v_world: Sequence[float]) -> np.ndarray:
+    """``v_world`` (m/s, world frame) as a node reads it back from ``/state/odom``: the twist goes out in
+    the body frame (``ros_convert.odometry``) and is rotated back to the world on reading
+    (``ros_convert.odom_arrays``), with that round trip's rounding (about 1e-16 m/s). The fast loop hands
+    its leg controller this velocity, so that it sees the numbers the leg controller node sees."""
+    rot = quat_to_matrix(quat_wxyz)
+    return rot @ (rot.T @ np.asarray(v_world, dtype=float))
 
 
 def wire_time(t: float) -> float:
