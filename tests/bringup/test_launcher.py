@@ -111,3 +111,30 @@ def test_bad_profile_is_one_clear_line(tmp_path: Path) -> None:
     unknown = _launch("no_such_profile")
     rest = _finish(unknown)
     assert unknown.returncode == 2 and "no such profile" in rest and "Traceback" not in rest
+
+
+def test_paused_start_waits_for_the_graph_then_runs_from_tick_0() -> None:
+    proc = _launch("stand", "--no-record", "--duration", "2", "--start", "paused")
+    rest = _finish(proc, timeout=120.0)
+    assert proc.returncode == 0, rest[-3000:]
+    assert "every health topic has a publisher: sim resumed at sim time 0.00 s" in rest, rest[-3000:]
+    assert "health check passed" in rest and "ran 2 s of sim time: stopping" in rest
+
+
+def test_paused_start_names_a_topic_nobody_publishes(tmp_path: Path) -> None:
+    prof = tmp_path / "silent.yaml"
+    prof.write_text("mode: lockstep\nstart: paused\narm: false\nrecord: false\nduration_s: 2\n"
+                    "health: {timeout_s: 6, topics: {/clock: 50, /nobody/publishes/this: 50}}\n"
+                    "nodes:\n  - {name: sim_bridge, module: rtl_sim_bridge.bridge_node, takes: [world, seed, mode]}\n")
+    proc = _launch(str(prof))
+    rest = _finish(proc, timeout=120.0)
+    assert proc.returncode == 3, rest[-3000:]
+    assert "graph not up after 6 s (sim paused): no publisher of /nobody/publishes/this" in rest, rest[-3000:]
+    assert "stopped: sim_bridge (0)" in rest
+
+
+def test_paused_start_needs_lockstep() -> None:
+    proc = _launch("stand", "--start", "paused", "--mode", "realtime")
+    rest = _finish(proc)
+    assert proc.returncode == 2
+    assert "start: 'paused' needs mode: lockstep" in rest and "Traceback" not in rest, rest

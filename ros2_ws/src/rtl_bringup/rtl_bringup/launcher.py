@@ -10,7 +10,8 @@
    With ``start: paused`` (lockstep) the sim bridge starts paused instead: the launcher waits until
    every health topic has a publisher, lets discovery settle, and resumes the sim with the leg
    controller armed from tick 0; the health check then runs on the walking graph. Nothing then
-   depends on when the nodes came up, so a run is repeatable (the same seed gives the same bag).
+   depends on when the nodes came up: with no node deciding on the wall clock (the teacher's inline
+   worker without budgets, a frozen student) the same seed gives the same run, tick for tick.
 4. Stops: the leg controller first (the bridge then damps the motors), the other nodes in
    reverse start order, the recorder last so the bag is finalised; exit 0. A child that dies on
    its own is reported with its exit code and the launch stops the same way with exit code 1.
@@ -228,11 +229,12 @@ class Launch:
             self.say(f"graph not up after {h.timeout_s:g} s (sim paused): no publisher of " + ", ".join(missing))
             return False
         mon.spin(settle_s)
+        t_paused = mon.sim_time                  # 0 unless the bridge ran before (it publishes no clock paused)
         res = mon.call(SetBool, "/sim/pause", SetBool.Request(data=False))
         if res is None or not res.success:
             self.say("could not resume the sim (/sim/pause)")
             return False
-        self.say(f"every health topic has a publisher: sim resumed at sim time {mon.sim_time:.2f} s"
+        self.say(f"every health topic has a publisher: sim resumed at sim time {t_paused:.2f} s"
                  + (", the leg controller armed from tick 0" if self.profile.arm else ""))
         return True
 
