@@ -28,14 +28,17 @@ REPO = Path(__file__).resolve().parents[2]
 PROFILES = REPO / "ros2_ws/src/rtl_bringup/rtl_bringup/config/profiles"
 WORLDS = REPO / "ros2_ws/src/rtl_sim_bridge/rtl_sim_bridge/config/worlds"
 ACCEL = "geometry_msgs/msg/AccelStamped"
-DURATION_S = 8.0           # sim s after arming
-FAULT_AT_S = 6.5           # sim s (arming has come at 1.3-7.8 s: the health check passes at 1 s at the earliest)
+DURATION_S = 9.0           # sim s after arming, which is tick 0 (`start: paused`)
+FAULT_AT_S = 6.5           # sim s: 6.5 s into the walk (before the repeatable start, arming came at 1.3-7.8 s)
 
 
 def base_profile() -> dict[str, Any]:
-    """The runtime profile with the shipped student frozen and optional (its death is survivable), and the
-    world's push schedule off (``world_with_pushes`` plus ``pushes: true`` puts one back)."""
+    """The runtime profile with the shipped student frozen and optional (its death is survivable), the
+    world's push schedule off (``world_with_pushes`` plus ``pushes: true`` puts one back), and the
+    repeatable start: the sim waits, paused, for the graph, and the robot walks from tick 0, so a fault at
+    a sim time meets the walk at the same point in every run."""
     prof = yaml.safe_load((PROFILES / "runtime.yaml").read_text())
+    prof["start"] = "paused"
     for n in prof["nodes"]:
         if n["name"] == "student":
             n["params"] = {"learn": False}
@@ -45,8 +48,7 @@ def base_profile() -> dict[str, Any]:
             # lockstep waits for a late student; 0.2 s (not 1 s) keeps a student at the wrong rate from
             # costing a second of wall time per missing tick
             n.setdefault("params", {})["student_wait_s"] = 0.2
-    # the fault is the only disturbance: without this the world's push at 12 s lands inside a run whose
-    # arming came late (a busy start-up: armed at 6.5 s, so the run went to 14.5 s) and can fell the robot
+    # the fault is the only disturbance (the world's push at 12 s would land in the longer runs)
     node(prof, "sim_bridge").setdefault("params", {})["overrides"] = "{pushes: false}"
     prof["duration_s"] = DURATION_S
     return prof
@@ -120,9 +122,9 @@ def launch(tmp: Path, prof: dict[str, Any], act_at_s: float | None = None,
     """Run the profile through ``rtl launch``; call ``act(pids)`` once sim time passes ``act_at_s``
     (read from the launcher's progress, i.e. within about 0.1 s of wall time).
 
-    ``until_s``: stop the launch (SIGINT, its Ctrl-C) once sim time passes this, whenever it armed: for
-    a fault at a fixed sim time, which ``duration_s`` (counted from arming, which has come at 1.3-7.8 s)
-    cannot reach reliably; ``duration_s`` is then only a backstop."""
+    ``until_s``: stop the launch (SIGINT, its Ctrl-C) once sim time passes this: for a fault later than
+    ``duration_s`` allows for; ``duration_s`` is then only a backstop (a profile with ``start: running``
+    arms at 1.3-7.8 s, whenever its health check passes)."""
     prof = copy.deepcopy(prof)
     if until_s is not None:
         prof["duration_s"] = max(float(prof["duration_s"]), until_s + 10.0)

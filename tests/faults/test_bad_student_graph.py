@@ -24,12 +24,10 @@ STUDENT_REASONS = ("student", "student_limited")
 
 
 def _fast_loop_decisions(kind: str) -> dict[int, tuple[np.ndarray, str]]:
-    """The same case in one process: `rtl teacher stress`'s loop (wild teacher profile, inline, no pushes)."""
-    from rtl_bringup.fast_loop import FastLoop, LoopOptions
-    from rtl_bringup.teacher_stress import _Scripted
+    """The same case in one process: the loop of `rtl teacher stress --profile wild` (inline, no pushes)."""
+    from rtl_bringup.teacher_stress import StressOptions, stress_loop
 
-    loop = FastLoop(LoopOptions(world="wild", seed=0, max_time_s=SECONDS, teacher_profile="wild",
-                                stop_when_done=False, sim_overrides={"pushes": False}), _Scripted(kind, 0))
+    loop = stress_loop(kind, 0, StressOptions(profile="wild", world="wild", max_time_s=SECONDS, pushes=False))
     try:
         res = loop.run_episode(keep_records=True)
     finally:

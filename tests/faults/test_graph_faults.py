@@ -23,8 +23,7 @@ IMU = "sensor_msgs/msg/Imu"
 
 
 def test_estimator_stalls_for_half_a_second(tmp_path: Path) -> None:
-    # later than FAULT_AT_S: the leg controller must be armed (walking) when the stall comes, and a slow
-    # start has armed as late as 7.8 s (a stall before arming meets the stand pose, not the fallback)
+    # later than FAULT_AT_S: past DURATION_S's reach (the run is stopped 2.5 s after the stall)
     stall_at = FAULT_AT_S + 2.0
     prof = base_profile()
     add_relay(prof, "sensing", [("/state/error", ERROR), ("/state/odom", ODOM)],
@@ -50,9 +49,8 @@ def test_imu_stops(tmp_path: Path) -> None:
     assert_common(run, rb, FAULT_AT_S, (), status_gap_s=0.04)
     stops = re.findall(r"IMU lost at t=([0-9.]+)", run.out)
     assert len(stops) == 1, run.tail()
-    # the last sample is the one of 6.49 s; the first armed tick more than 0.25 s later is flagged. The
-    # leg controller checks only once armed, and a loaded machine has armed as late as 7.4 s: then the
-    # flag comes on its first armed tick (the launcher reads the arming time off /clock, a few ticks late)
+    # the last sample is the one of 6.49 s; the first armed tick more than 0.25 s later is flagged (the
+    # leg controller checks only once armed: armed late, the flag would come on its first armed tick)
     due = FAULT_AT_S + 0.25
     if run.armed_at <= due:
         assert due <= float(stops[0]) <= due + 0.03, (stops, run.armed_at)
@@ -123,7 +121,7 @@ def test_recorder_killed(tmp_path: Path) -> None:
     assert cut["recovered"] and cut["message_count"] > 0
     # the coordinator's own log is complete to the end: no fall, every tick, the bag up to the kill too
     rb = read_run(run.coordinator_log)
-    # the kill came after arming (on a slow start the launcher arms after FAULT_AT_S and the kill waits)
+    # the kill came after arming, and the coordinator decided every tick to the end
     assert run.armed_at < run.acted_at and rb.status_t[-1] >= run.armed_at + DURATION_S - 0.1
     assert np.all(np.diff(rb.status_t[rb.status_t >= run.armed_at]) < 0.0201)
     part = read_run(run.bag)
@@ -147,10 +145,8 @@ def test_teacher_lmi_infeasible(tmp_path: Path) -> None:
 def test_push_beyond_the_learning_margin(tmp_path: Path) -> None:
     # 10 N s backward on the 15 kg robot: e_vx drops by about 0.55 m/s (measured in one process: to
     # -0.62 from -0.05 ... -0.11), so it leaves L (|e_vx| <= 0.28) from anywhere in L's upper 90 %
-    # The world schedules the push in absolute sim time, so it comes as late as the stall above: a slow
-    # start-up has armed at 7.8 s, and a push before arming meets the stand pose, not the teacher.
-    # The run is stopped 2.5 s after the push whenever it armed (an idle machine has armed at 1.3 s, and
-    # DURATION_S after that ended the run before the checks' last second).
+    # The world schedules the push in absolute sim time, as late as the stall above, and the run is
+    # stopped 2.5 s after it.
     push_at = FAULT_AT_S + 2.0
     prof = base_profile()
     prof["world"] = world_with_pushes(tmp_path, [{"time_s": push_at, "force_n": [-100.0, 0.0, 0.0],

@@ -143,15 +143,21 @@ def _roll_diagnostics(loop: Any, gt: Any) -> list[Any]:  # noqa: ANN401 - FastLo
             round(float(x_axis @ loop.sim.foot_wrench()[3:]), 3)]
 
 
-def stress_run(student: str, seed: int, opts: StressOptions) -> StressResult:
-    """Run one student on one seed (see the module docstring)."""
+def stress_loop(student: str, seed: int, opts: StressOptions) -> Any:  # noqa: ANN401 - a FastLoop
+    """The fast loop of one stress run: ``student`` on world ``seed`` (the student seeded alike). The DDS
+    bad-student test compares the graph's run with this loop's, tick by tick."""
     from rtl_bringup.fast_loop import FastLoop, LoopOptions
 
-    loop = FastLoop(LoopOptions(world=opts.world, seed=seed, max_time_s=opts.max_time_s,
+    return FastLoop(LoopOptions(world=opts.world, seed=seed, max_time_s=opts.max_time_s,
                                 teacher_profile=opts.profile, teacher_overrides=opts.teacher_overrides or None,
                                 locomotion_overrides=opts.locomotion_overrides or None, stop_when_done=False,
                                 sim_overrides={"pushes": opts.pushes}),
                     None if student == "none" else _Scripted(student, seed))
+
+
+def stress_run(student: str, seed: int, opts: StressOptions) -> StressResult:
+    """Run one student on one seed (see the module docstring)."""
+    loop = stress_loop(student, seed, opts)
     sets = loop.coordinator.sets if loop.coordinator is not None else None
     late = [0]
     authority = [1.0]
