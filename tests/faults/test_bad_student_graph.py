@@ -44,7 +44,6 @@ def test_bad_student_does_not_bring_the_robot_down(tmp_path: Path, kind: str) ->
     prof["world"] = world_with_pushes(tmp_path, [])      # the student is the only disturbance
     prof["duration_s"] = SECONDS
     prof["stop_when_done"] = False
-    prof["start"] = "paused"                             # repeatable: armed from tick 0, nothing waits on start-up
     student = node(prof, "student")
     student["module"] = "rtl_locomotion.scripted_student_node"
     student["params"] = {"kind": kind, "seed": 0}

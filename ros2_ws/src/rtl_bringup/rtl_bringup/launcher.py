@@ -263,12 +263,7 @@ class Launch:
         code = EXIT_OK
         try:
             paused = p.start == "paused"
-            if paused and not self.resume_when_ready(mon):
-                dead = self.dead_child()
-                if dead is not None:
-                    self.say(f"{dead.name} exited with code {dead.proc.returncode} during start-up")
-                return EXIT_CHILD_DIED if dead is not None else (EXIT_OK if self.stop_requested else EXIT_HEALTH)
-            if not self.health(mon):
+            if (paused and not self.resume_when_ready(mon)) or not self.health(mon):
                 dead = self.dead_child()
                 if dead is not None:
                     self.say(f"{dead.name} exited with code {dead.proc.returncode} during start-up")
@@ -278,17 +273,13 @@ class Launch:
                 else:
                     code = EXIT_HEALTH
                 return code
-            if paused:
-                t_armed = 0.0                       # armed from tick 0 (node parameter)
-                if p.arm:
-                    self.say(f"armed at sim time {t_armed:.2f} s")
-            else:
-                if p.arm:
-                    res = mon.call(SetBool, "/locomotion/arm", SetBool.Request(data=True))
-                t_armed = mon.sim_time
-                if p.arm:
-                    ok = res is not None and res.success
-                    self.say(f"armed at sim time {t_armed:.2f} s" if ok else "could not arm the leg controller")
+            ok = True                               # paused: armed from tick 0 (node parameter)
+            if p.arm and not paused:
+                res = mon.call(SetBool, "/locomotion/arm", SetBool.Request(data=True))
+                ok = res is not None and res.success
+            t_armed = 0.0 if paused else mon.sim_time
+            if p.arm:
+                self.say(f"armed at sim time {t_armed:.2f} s" if ok else "could not arm the leg controller")
             next_report = time.monotonic() + self.progress_s
             while True:
                 mon.spin(0.1 if not self.progress_s else min(0.1, self.progress_s))
