@@ -29,6 +29,8 @@ PROFILES = REPO / "ros2_ws/src/rtl_bringup/rtl_bringup/config/profiles"
 WORLDS = REPO / "ros2_ws/src/rtl_sim_bridge/rtl_sim_bridge/config/worlds"
 ACCEL = "geometry_msgs/msg/AccelStamped"
 DURATION_S = 9.0           # sim s after arming, which is tick 0 (`start: paused`)
+# what the bridge, the sensing, navigation and leg controller nodes log when a wait for a tick's input runs out
+WAIT_RAN_OUT = re.compile(r"lockstep: no command for|for this tick within the wait|no cloud for t=")
 FAULT_AT_S = 6.5           # sim s: 6.5 s into the walk (before the repeatable start, arming came at 1.3-7.8 s)
 
 
@@ -114,6 +116,10 @@ class Run:
 
     def tail(self) -> str:
         return self.out[-4000:]
+
+    def expired_waits(self) -> list[str]:
+        """The nodes' lines saying a lockstep wait ran out (each makes the run depend on the wall clock)."""
+        return [ln.strip() for ln in self.out.splitlines() if WAIT_RAN_OUT.search(ln)]
 
 
 def launch(tmp: Path, prof: dict[str, Any], act_at_s: float | None = None,

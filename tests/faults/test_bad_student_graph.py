@@ -52,6 +52,10 @@ def test_bad_student_does_not_bring_the_robot_down(tmp_path: Path, kind: str) ->
     node(prof, "teacher")["params"] = {"config": "wild", "overrides": "{worker: {mode: inline, ahead: false}, "
                                                                       "solver: {wall_clock_budgets: false}}"}
     node(prof, "coordinator")["params"]["teacher_config"] = "wild"
+    # no wait may run out on a loaded machine: the student's is lockstep's 1 s again (this one always
+    # answers), and the bridge, last in the chain, waits for the tick's command far longer than the rest
+    node(prof, "coordinator")["params"]["student_wait_s"] = 1.0
+    node(prof, "sim_bridge")["params"]["overrides"] = "{pushes: false, lockstep_timeout_s: 30}"
     run = launch(tmp_path, prof, timeout_s=900.0)
     assert run.rc == 0, run.tail()
     rb = read_run(run.bag)
@@ -74,4 +78,5 @@ def test_bad_student_does_not_bring_the_robot_down(tmp_path: Path, kind: str) ->
     assert len(common) >= 0.99 * SECONDS / 0.02, len(common)
     differ = [k for i, k in common if not (np.array_equal(rb.applied[i], fast[k][0]) and rb.reasons[i] == fast[k][1])]
     assert not differ, (f"the graph and the fast loop differ from tick {differ[0]} on ({len(differ)} ticks): "
-                        f"{rb.reasons[ticks.tolist().index(differ[0])]} against {fast[differ[0]][1]}")
+                        f"{rb.reasons[ticks.tolist().index(differ[0])]} against {fast[differ[0]][1]}; "
+                        f"waits that ran out: {run.expired_waits() or 'none'}")

@@ -11,7 +11,9 @@
    every health topic has a publisher, lets discovery settle, and resumes the sim with the leg
    controller armed from tick 0; the health check then runs on the walking graph. Nothing then
    depends on when the nodes came up: with no node deciding on the wall clock (the teacher's inline
-   worker without budgets, a frozen student) the same seed gives the same run, tick for tick.
+   worker without budgets, a frozen student) the same seed gives the same run, tick for tick, as
+   long as no lockstep wait runs out: each node logs its own, and at the end the launcher names the
+   ticks the bridge advanced without their command (`/sim/status` ``lockstep_timeouts``).
 4. Stops: the leg controller first (the bridge then damps the motors), the other nodes in
    reverse start order, the recorder last so the bag is finalised; exit 0. A child that dies on
    its own is reported with its exit code and the launch stops the same way with exit code 1.
@@ -60,10 +62,12 @@ class Monitor:
         self.arrivals: dict[str, list[float]] = {t: [] for t in topics}
         self._subscribed: set[str] = set()
         self.node.create_subscription(Clock, "/clock", self._on_clock, 10)
+        self.lockstep_timeouts = 0      # the bridge's count: ticks advanced without their command
         try:
-            from rtl_interfaces.msg import NavStatus
+            from rtl_interfaces.msg import NavStatus, SimStatus
 
             self.node.create_subscription(NavStatus, "/nav/status", self._on_nav, 10)
+            self.node.create_subscription(SimStatus, "/sim/status", self._on_sim_status, 10)
         except ImportError:  # pragma: no cover
             pass
 
@@ -71,6 +75,9 @@ class Monitor:
         self.sim_time = seconds_of(msg.clock)
         if "/clock" in self.arrivals:
             self.arrivals["/clock"].append(self.sim_time)
+
+    def _on_sim_status(self, msg: Any) -> None:
+        self.lockstep_timeouts = max(self.lockstep_timeouts, int(msg.lockstep_timeouts))
 
     def _on_nav(self, msg: Any) -> None:
         self.done = self.done or bool(msg.done)
@@ -301,6 +308,10 @@ class Launch:
                     self.say(f"course done at sim time {mon.sim_time:.2f} s: stopping")
                     return self.end_code()
         finally:
+            if p.mode == "lockstep" and mon.lockstep_timeouts:
+                self.say(f"lockstep: the bridge advanced {mon.lockstep_timeouts} ticks without their command "
+                         "(lockstep_timeout_s ran out): on those ticks the wall clock set the pace"
+                         + ("; this paused start was not a repeatable run" if p.start == "paused" else ""))
             mon.close()
             codes = self.stop()
             self.say("stopped: " + ", ".join(f"{n} ({c})" for n, c in codes.items()))

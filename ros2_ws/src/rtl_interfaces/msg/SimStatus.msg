@@ -11,3 +11,6 @@ uint64 rejected_commands
 # True while no valid command arrived within the timeout (motors damped).
 bool damping
 string last_reject_reason
+# Lockstep only: ticks advanced without a command, after lockstep_timeout_s of wall time, since
+# start. Nonzero means the run's pace was set by the wall clock on those ticks (not repeatable).
+uint64 lockstep_timeouts

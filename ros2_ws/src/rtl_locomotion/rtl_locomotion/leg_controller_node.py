@@ -105,6 +105,8 @@ class LegControllerNode(Node):
         self.stopped_at: float | None = None     # sim time the attitude went stale (latched until re-armed)
         self._pending_since: float | None = None
         self._last_warn = -1e9
+        self.expired_waits = 0          # ticks made without an awaited input after the wait ran out
+        self._last_wait_log = -1e9
         self.ticks = 0
         self.fallbacks = 0
 
@@ -165,6 +167,13 @@ class LegControllerNode(Node):
             self._pending_since = self._pending_since or time.monotonic()
             return
         self._pending_since = None
+        late = [n for n in self.awaited if not self._input_in(n, t)]
+        self.expired_waits += 1
+        now = time.monotonic()
+        if now - self._last_wait_log > 1.0:
+            self._last_wait_log = now
+            self.get_logger().warning(f"t={t:.2f}: no {', '.join(late)} for this tick within the wait; going on "
+                                      f"without ({self.expired_waits} such ticks so far)")
         self.core.take(t)
         self.gate.last_tick = t
         inputs = {n: self.gate.latest(n)[1] for n in self.core.required}
@@ -179,7 +188,10 @@ class LegControllerNode(Node):
         self.tick(t, inputs)
 
     def _state_in(self, t: float) -> bool:
-        entry = self.gate.latest("state")
+        return self._input_in("state", t)
+
+    def _input_in(self, name: str, t: float) -> bool:
+        entry = self.gate.latest(name)
         return entry is not None and abs(entry[0] - t) < 1e-4
 
     def _on_wait_timer(self) -> None:

@@ -3,8 +3,8 @@
 Subscribes `/sensing/points_world` (fused into the map) and `/state/odom` (the pose). Re-plans
 every estimate that is at least 1 / ``planner.replan_hz`` of sim time after the previous plan
 (so the rate follows sim time, also in lockstep), on the cloud of that very tick when one is due
-(``cloud_period_s``; waited for up to ``cloud_wait_s`` of wall time), so that a lockstep run is
-deterministic. Publishes `/nav/reference` (TwistStamped: vx, wz; stamped with every estimate,
+(``cloud_period_s``; waited for up to ``cloud_wait_s`` of wall time: 0.2 s, or 1 s with ``mode: lockstep``;
+each wait that runs out is counted and logged), so that a lockstep run is deterministic. Publishes `/nav/reference` (TwistStamped: vx, wz; stamped with every estimate,
 the latest plan held between re-plans), `/nav/path`, `/nav/status`; `/nav/occupancy` and `/nav/costmap`
 (nav_msgs/OccupancyGrid, frame `odom`) at ``map_publish_hz``. The waypoints come from the world
 file (``world`` parameter), so the course and the world cannot disagree.
@@ -77,7 +77,9 @@ class NavigationNode(Node):
         self._last_cloud = -math.inf
         self._waiting: tuple[Odometry, float] | None = None
         self.cloud_period = float(self.declare_parameter("cloud_period_s", 0.1).value)
-        self.cloud_wait_s = float(self.declare_parameter("cloud_wait_s", 0.2).value)
+        lockstep = self.declare_parameter("mode", "realtime").value == "lockstep"
+        self.cloud_wait_s = float(self.declare_parameter("cloud_wait_s", 1.0 if lockstep else 0.2).value)
+        self.expired_cloud_waits = 0
         self.create_timer(0.01, self._on_wait_timer)
         self.get_logger().info(f"course of {len(self.cfg.waypoints.waypoints)} waypoints from world '{world}', "
                                f"re-planning at {self.cfg.planner.replan_hz:g} Hz of sim time")
@@ -120,8 +122,9 @@ class NavigationNode(Node):
     def _on_wait_timer(self) -> None:
         if self._waiting is not None and time.monotonic() - self._waiting[1] > self.cloud_wait_s:
             msg, self._waiting = self._waiting[0], None
+            self.expired_cloud_waits += 1
             self._log(f"no cloud for t={seconds_of(msg.header.stamp):.2f} within {self.cloud_wait_s:g} s: "
-                      "planning on the last map")
+                      f"planning on the last map ({self.expired_cloud_waits} such plans so far)")
             self._plan(msg)
 
     def _publish_reference(self, stamp) -> None:  # noqa: ANN001

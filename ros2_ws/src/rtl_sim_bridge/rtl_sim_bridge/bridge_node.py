@@ -86,6 +86,8 @@ class SimBridgeNode(Node):
         self._rtf_window = (time.monotonic(), self.sim.time)
         self._waiting_since = time.monotonic()
         self._last_reject_log = -1e9
+        self.lockstep_timeouts = 0  # lockstep ticks advanced without a command (the run left lockstep)
+        self._last_timeout_log = -1e9
         period = 1.0 / r.control_hz
         if self.lockstep:
             self.create_timer(min(0.05, self.cfg.lockstep_timeout_s / 4), self.on_lockstep_watchdog)
@@ -120,6 +122,14 @@ class SimBridgeNode(Node):
         if self.paused:
             self._waiting_since = time.monotonic()
         elif time.monotonic() - self._waiting_since > self.cfg.lockstep_timeout_s:
+            self.lockstep_timeouts += 1
+            now = time.monotonic()
+            if now - self._last_timeout_log >= 1.0:
+                self._last_timeout_log = now
+                self.get_logger().warning(
+                    f"lockstep: no command for sim time {self.sim.time:.3f} s within lockstep_timeout_s "
+                    f"{self.cfg.lockstep_timeout_s:g} s of wall time: advanced on the last one "
+                    f"({self.lockstep_timeouts} such ticks so far)")
             self.advance(self.sim.steps_per_tick)
 
     # -- inputs ----------------------------------------------------------------------------
@@ -246,7 +256,8 @@ class SimBridgeNode(Node):
             self._rtf_window = (now, self.sim.time)
         msg = SimStatus(mode=self.cfg.mode, paused=self.paused, real_time_factor=float(self._rtf),
                         physics_steps=self.sim.physics_steps, rejected_commands=self.sim.rejected_commands,
-                        damping=bool(self.sim.damping), last_reject_reason=self.sim.last_reject_reason)
+                        damping=bool(self.sim.damping), last_reject_reason=self.sim.last_reject_reason,
+                        lockstep_timeouts=self.lockstep_timeouts)
         msg.header.stamp = stamp
         self.pub_status.publish(msg)
 

@@ -24,6 +24,7 @@ health:                # expected topics and rates (Hz of sim time) before armin
     /state/error: 50
     /nav/reference: 50
     /joint_commands: 50
+    /locomotion/teacher/patch: 50   # the teacher too (the coordinator decides nothing without it)
     /locomotion/student/action: 50
     /locomotion/action: 50
 
@@ -36,7 +37,7 @@ nodes:                 # started in this order, stopped in reverse
     takes: [mode]        # lockstep: wait up to 1 s for the tick's IMU sample before correcting
   - name: navigation
     module: rtl_navigation.navigation_node
-    takes: [world]
+    takes: [world, mode]  # lockstep: wait up to 1 s for the tick's cloud before re-planning
   - name: teacher
     module: rtl_locomotion.teacher_node
   - name: coordinator
