@@ -3,11 +3,13 @@
 Subscribes `/sensing/points_world` (fused into the map) and `/state/odom` (the pose). Re-plans
 every estimate that is at least 1 / ``planner.replan_hz`` of sim time after the previous plan
 (so the rate follows sim time, also in lockstep), on the cloud of that very tick when one is due
-(``cloud_period_s``; waited for up to ``cloud_wait_s`` of wall time: 0.2 s, or 1 s with ``mode: lockstep``;
-each wait that runs out is counted and logged), so that a lockstep run is deterministic. Publishes `/nav/reference` (TwistStamped: vx, wz; stamped with every estimate,
-the latest plan held between re-plans), `/nav/path`, `/nav/status`; `/nav/occupancy` and `/nav/costmap`
-(nav_msgs/OccupancyGrid, frame `odom`) at ``map_publish_hz``. The waypoints come from the world
-file (``world`` parameter), so the course and the world cannot disagree.
+(``cloud_period_s``; waited for up to ``cloud_wait_s`` of wall time: 0.2 s, or 0.5 s with
+``mode: lockstep``, within the leg controller's 1 s wait for the reference; each wait that runs out
+is counted and logged), so that a lockstep run is deterministic. Publishes `/nav/reference`
+(TwistStamped: vx, wz; stamped with every estimate, the latest plan held between re-plans),
+`/nav/path`, `/nav/status`; `/nav/occupancy` and `/nav/costmap` (nav_msgs/OccupancyGrid, frame
+`odom`) at ``map_publish_hz``. The waypoints come from the world file (``world`` parameter), so the
+course and the world cannot disagree.
 """
 from __future__ import annotations
 
@@ -78,7 +80,7 @@ class NavigationNode(Node):
         self._waiting: tuple[Odometry, float] | None = None
         self.cloud_period = float(self.declare_parameter("cloud_period_s", 0.1).value)
         lockstep = self.declare_parameter("mode", "realtime").value == "lockstep"
-        self.cloud_wait_s = float(self.declare_parameter("cloud_wait_s", 1.0 if lockstep else 0.2).value)
+        self.cloud_wait_s = float(self.declare_parameter("cloud_wait_s", 0.5 if lockstep else 0.2).value)
         self.expired_cloud_waits = 0
         self.create_timer(0.01, self._on_wait_timer)
         self.get_logger().info(f"course of {len(self.cfg.waypoints.waypoints)} waypoints from world '{world}', "

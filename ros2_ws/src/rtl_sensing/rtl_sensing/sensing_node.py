@@ -17,7 +17,8 @@ What a tick's correction, error and cloud use does not depend on the order DDS d
   within the last two ticks), at most ``imu_wait_s`` (0.05 s, or 1 s with ``mode: lockstep``;
   ``imu_hz`` should be a multiple of the control rate);
 - the error at tick ``t`` uses the reference stamped at the previous tick, waited for at most
-  ``reference_wait_s`` (0, or 1 s with ``mode: lockstep``) while the reference is live (one within
+  ``reference_wait_s`` (0, or 0.5 s with ``mode: lockstep``: well within the bridge's 1 s, as a dead
+  navigation node costs one such wait) while the reference is live (one within
   the last two ticks; at the second tick, while anyone publishes `/nav/reference`);
 - a cloud stamped ``t`` is put in the world frame with the estimate corrected at ``t`` (as the fast loop
   does), not with one the IMU samples of later physics steps have moved on: an early cloud is held until
@@ -68,7 +69,7 @@ class SensingNode(Node):
         # (module docstring): long in lockstep, where the run must not depend on the machine's load.
         lockstep = self.declare_parameter("mode", "realtime").value == "lockstep"
         self.imu_wait_s = float(self.declare_parameter("imu_wait_s", 1.0 if lockstep else 0.05).value)
-        self.reference_wait_s = float(self.declare_parameter("reference_wait_s", 1.0 if lockstep else 0.0).value)
+        self.reference_wait_s = float(self.declare_parameter("reference_wait_s", 0.5 if lockstep else 0.0).value)
         self._imu_t = -float("inf")                          # stamp of the last IMU sample predicted
         self._pending: tuple[float, float] | None = None     # (tick waiting for an input, wall time)
         self._first_t: float | None = None                   # the first tick this node saw (sim s)

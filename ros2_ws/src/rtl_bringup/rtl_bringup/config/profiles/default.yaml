@@ -33,7 +33,7 @@ nodes:                 # started in this order, stopped in reverse
     takes: [mode]        # lockstep: wait up to 1 s for the tick's IMU sample before correcting
   - name: navigation
     module: rtl_navigation.navigation_node
-    takes: [world, mode]  # lockstep: wait up to 1 s for the tick's cloud before re-planning
+    takes: [world, mode]  # lockstep: wait up to 0.5 s for the tick's cloud before re-planning
   - name: leg_controller
     module: rtl_locomotion.leg_controller_node
     takes: [mode]        # lockstep: wait up to 1 s for the tick's reference (deterministic runs)

@@ -37,7 +37,7 @@ nodes:                 # started in this order, stopped in reverse
     takes: [mode]        # lockstep: wait up to 1 s for the tick's IMU sample before correcting
   - name: navigation
     module: rtl_navigation.navigation_node
-    takes: [world, mode]  # lockstep: wait up to 1 s for the tick's cloud before re-planning
+    takes: [world, mode]  # lockstep: wait up to 0.5 s for the tick's cloud before re-planning
   - name: teacher
     module: rtl_locomotion.teacher_node
   - name: coordinator
