@@ -5,7 +5,8 @@ the topics arrive in (the races a loaded machine loses; CI lost the first at tic
 - a reference that stops coming is waited for once (`reference_wait_s`), counted and logged;
 - a camera cloud that comes before its tick's joint states is held until that tick's correction, and one
   that comes after the IMU samples of later physics steps is put in the world frame with the estimate of
-  its own tick (the fast loop's), not with the one those samples moved on.
+  its own tick (the fast loop's), not with the one those samples moved on;
+- a cloud it rejects goes out empty, so that navigation, waiting for the tick's cloud, need not wait on.
 """
 from __future__ import annotations
 
@@ -126,6 +127,12 @@ def test_error_uses_the_previous_ticks_reference_and_a_cloud_waits_for_its_tick(
         pubs["cloud"].publish(points_to_cloud(points, 7 * DT, "camera_optical_frame"))
         assert p.spin_until(lambda: len(clouds) >= 2, 10.0, procs), procs[0].output()[-2000:]
         got = cloud_to_points(clouds[1])
+        # a cloud the node rejects (nothing in the region of interest) goes out empty, with its stamp
+        legs(8)
+        assert p.spin_until(lambda: error_at(8) is not None, 10.0, procs)
+        pubs["cloud"].publish(points_to_cloud(points + 100.0, 8 * DT, "camera_optical_frame"))
+        assert p.spin_until(lambda: len(clouds) >= 3, 10.0, procs), procs[0].output()[-2000:]
+        assert seconds_of(clouds[2].header.stamp) == 8 * DT and clouds[2].width == 0
 
     # offline: the same samples and corrections, then the cloud with tick 7's estimate, and with
     # the estimate the later samples moved on

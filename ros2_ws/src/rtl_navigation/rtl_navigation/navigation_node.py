@@ -1,6 +1,7 @@
 """Navigation node: BEV map, occupancy, Fast-Marching cost map, spline planner, waypoints.
 
-Subscribes `/sensing/points_world` (fused into the map) and `/state/odom` (the pose). Re-plans
+Subscribes `/sensing/points_world` (fused into the map; an empty one, a cloud the sensing node
+rejected, only says that the tick's cloud came) and `/state/odom` (the pose). Re-plans
 every estimate that is at least 1 / ``planner.replan_hz`` of sim time after the previous plan
 (so the rate follows sim time, also in lockstep), on the cloud of that very tick when one is due
 (``cloud_period_s``; waited for up to ``cloud_wait_s`` of wall time: 0.2 s, or 0.5 s with
@@ -91,12 +92,14 @@ class NavigationNode(Node):
 
     def on_cloud(self, msg: PointCloud2) -> None:
         stamp = seconds_of(msg.header.stamp)
-        upd = self.nav.add_cloud(cloud_to_points(msg), stamp, max(self._now, stamp))
+        points = cloud_to_points(msg)
+        # an empty cloud is one the sensing node rejected: nothing to fuse, but the tick's cloud is in
+        upd = self.nav.add_cloud(points, stamp, max(self._now, stamp)) if len(points) else None
         self._last_cloud = max(self._last_cloud, stamp)
         if self._waiting is not None and stamp >= seconds_of(self._waiting[0].header.stamp) - 1e-6:
             msg_odom, self._waiting = self._waiting[0], None
             self._plan(msg_odom)
-        if getattr(upd, "status", "ok") != "ok":
+        if upd is not None and getattr(upd, "status", "ok") != "ok":
             self._log(f"cloud not fused ({upd.status}): {getattr(upd, 'reason', '')}; keeping the last map")
 
     def _log(self, text: str) -> None:

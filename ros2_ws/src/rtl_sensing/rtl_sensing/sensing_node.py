@@ -9,7 +9,7 @@ the estimator's ``imu_timeout_s``)
 and `/state/error` (rtl_interfaces/TrackingError: s, s_d, e = s - s_d; without a reference the
 desired vx is ``default_vx``, ramped in over the first ``default_vx_ramp_s`` s of sim time, exactly
 as the leg controller does); and per cloud `/sensing/points_world` (frame `odom`, cropped and
-voxel-downsampled).
+voxel-downsampled; empty when the cloud was rejected, e.g. with the base tilted too far).
 
 What a tick's correction, error and cloud use does not depend on the order DDS delivers the topics in
 (so that lockstep runs repeat exactly, and equal the fast loop):
@@ -214,8 +214,8 @@ class SensingNode(Node):
         res = self.cloud.process(cloud_to_points(msg), stamp, est.stamp, est.position, est.quat_wxyz)
         if not res.ok:
             self._log_throttled(f"cloud at t={stamp:.2f} rejected ({res.status}): {res.reason}")
-            return
-        self.pub_points.publish(points_to_cloud(res.points, stamp, "odom"))
+        # a rejected cloud goes out empty: navigation, waiting for this tick's cloud, re-plans at once
+        self.pub_points.publish(points_to_cloud(res.points if res.ok else np.zeros((0, 3)), stamp, "odom"))
 
 
 def main(args: list[str] | None = None) -> int:
