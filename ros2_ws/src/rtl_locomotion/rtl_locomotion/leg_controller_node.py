@@ -47,6 +47,7 @@ from rtl_common.ros import graph_qos, run_node  # noqa: E402
 from rtl_common.ros_convert import (accel_stamped, accel_to_array, attitude_stale, odom_arrays,  # noqa: E402
                                     seconds_of, stamp_of)
 from rtl_common.sync import TickGate  # noqa: E402
+from rtl_common.throttle import WarningThrottle  # noqa: E402
 from rtl_common.tracking import DefaultReference  # noqa: E402
 from rtl_interfaces.msg import FootContacts, JointCommands  # noqa: E402
 from rtl_locomotion.joint_hold import hold_targets, load_joint_hold_config  # noqa: E402
@@ -104,7 +105,7 @@ class LegControllerNode(Node):
         self.state_missing = 0
         self.stopped_at: float | None = None     # sim time the attitude went stale (latched until re-armed)
         self._pending_since: float | None = None
-        self._last_warn: dict[str, float] = {}     # wall time of the last warning, per kind
+        self._warn = WarningThrottle(self.get_logger().warning)   # once a second per kind
         self.expired_waits = 0          # ticks made without an awaited input after the wait ran out
         self.ticks = 0
         self.fallbacks = 0
@@ -168,8 +169,8 @@ class LegControllerNode(Node):
         self._pending_since = None
         late = [n for n in self.awaited if not self._input_in(n, t)]
         self.expired_waits += 1
-        self._warn("wait", f"t={t:.2f}: no {', '.join(late)} for this tick within the wait; going on without "
-                           f"({self.expired_waits} such ticks so far)")
+        self._warn(f"t={t:.2f}: no {', '.join(late)} for this tick within the wait; going on without "
+                   f"({self.expired_waits} such ticks so far)", "wait")
         self.core.take(t)
         self.gate.last_tick = t
         inputs = {n: self.gate.latest(n)[1] for n in self.core.required}
@@ -182,13 +183,6 @@ class LegControllerNode(Node):
             inputs["state"] = entry[1] if entry is not None else None
             inputs["state_missing"] = True
         self.tick(t, inputs)
-
-    def _warn(self, kind: str, text: str, now_too: bool = False) -> None:
-        """Log a warning of ``kind`` at most once a wall second (``now_too``: this one whatever the last)."""
-        now = time.monotonic()
-        if now_too or now - self._last_warn.get(kind, -1e9) > 1.0:
-            self._last_warn[kind] = now
-            self.get_logger().warning(text)
 
     def _state_in(self, t: float) -> bool:
         return self._input_in("state", t)
@@ -257,12 +251,12 @@ class LegControllerNode(Node):
         if stale:
             reason = "state_missing"
             source = "the fallback state (IMU, legs)" if self.fallback.gap_ticks else "the last estimate"
-            self._warn("action", f"no state estimate for t={t:.2f} ({self.state_missing} ticks): model acceleration "
-                                 f"on {source}", now_too=self.state_missing == 1)
+            self._warn(f"no state estimate for t={t:.2f} ({self.state_missing} ticks): model acceleration "
+                       f"on {source}", "action", now_too=self.state_missing == 1)
         if diag["action_used"] == "model" and self.action_source == "topic":
             self.fallbacks += 1
-            self._warn("action", f"action {reason or 'invalid'} at t={t:.2f}: model acceleration used "
-                                 f"({self.fallbacks} ticks so far)")
+            self._warn(f"action {reason or 'invalid'} at t={t:.2f}: model acceleration used "
+                       f"({self.fallbacks} ticks so far)", "action")
         cmd = JointCommands(name=list(targets.names), q=targets.q.tolist(), dq=targets.dq.tolist(),
                             kp=targets.kp.tolist(), kd=targets.kd.tolist(), tau_ff=targets.tau_ff.tolist())
         cmd.header.stamp = stamp_of(t)

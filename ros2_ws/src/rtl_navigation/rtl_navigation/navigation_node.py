@@ -32,6 +32,7 @@ from rtl_common.config import ConfigError  # noqa: E402
 from rtl_common.geometry import quat_to_rpy  # noqa: E402
 from rtl_common.ros import graph_qos, run_node  # noqa: E402
 from rtl_common.ros_convert import cloud_to_points, odom_arrays, seconds_of, stamp_of  # noqa: E402
+from rtl_common.throttle import WarningThrottle  # noqa: E402
 from rtl_interfaces.msg import NavStatus  # noqa: E402
 from rtl_navigation.bev_map import OccupancyGridData  # noqa: E402
 from rtl_navigation.nav_config import load_navigation_config  # noqa: E402
@@ -66,7 +67,7 @@ class NavigationNode(Node):
         self._last_plan = -math.inf
         self._last_map_pub = -math.inf
         self._last_status = ""
-        self._last_log = -1e9
+        self._warn = WarningThrottle(self.get_logger().warning)   # once a second per kind
         self.pub_ref = self.create_publisher(TwistStamped, "/nav/reference", QOS)
         self.pub_path = self.create_publisher(Path, "/nav/path", QOS)
         self.pub_status = self.create_publisher(NavStatus, "/nav/status", QOS)
@@ -100,13 +101,7 @@ class NavigationNode(Node):
             msg_odom, self._waiting = self._waiting[0], None
             self._plan(msg_odom)
         if upd is not None and getattr(upd, "status", "ok") != "ok":
-            self._log(f"cloud not fused ({upd.status}): {getattr(upd, 'reason', '')}; keeping the last map")
-
-    def _log(self, text: str) -> None:
-        now = time.monotonic()
-        if now - self._last_log > 1.0:
-            self._last_log = now
-            self.get_logger().warning(text)
+            self._warn(f"cloud not fused ({upd.status}): {getattr(upd, 'reason', '')}; keeping the last map", "fuse")
 
     def on_odom(self, msg: Odometry) -> None:
         t = seconds_of(msg.header.stamp)
@@ -128,8 +123,8 @@ class NavigationNode(Node):
         if self._waiting is not None and time.monotonic() - self._waiting[1] > self.cloud_wait_s:
             msg, self._waiting = self._waiting[0], None
             self.expired_cloud_waits += 1
-            self._log(f"no cloud for t={seconds_of(msg.header.stamp):.2f} within {self.cloud_wait_s:g} s: "
-                      f"planning on the last map ({self.expired_cloud_waits} such plans so far)")
+            self._warn(f"no cloud for t={seconds_of(msg.header.stamp):.2f} within {self.cloud_wait_s:g} s: "
+                       f"planning on the last map ({self.expired_cloud_waits} such plans so far)", "cloud_wait")
             self._plan(msg)
 
     def _publish_reference(self, stamp) -> None:  # noqa: ANN001

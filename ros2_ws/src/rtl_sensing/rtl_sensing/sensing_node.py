@@ -46,6 +46,7 @@ from rtl_common.ros import graph_qos, run_node  # noqa: E402
 from rtl_common.ros_convert import (ATTITUDE_STALE_INDEX, cloud_to_points, odometry, points_to_cloud,  # noqa: E402
                                     seconds_of, stamp_of)
 from rtl_common.sync import TickGate  # noqa: E402
+from rtl_common.throttle import WarningThrottle  # noqa: E402
 from rtl_common.tracking import DefaultReference  # noqa: E402
 from rtl_interfaces.msg import FootContacts, TrackingError  # noqa: E402
 from rtl_sensing.cloud import CloudProcessor, load_cloud_config  # noqa: E402
@@ -80,7 +81,7 @@ class SensingNode(Node):
         self.estimator = StateEstimator(load_estimator_config(est_path or None))
         self.cloud = CloudProcessor(load_cloud_config(cloud_path or None))
         self.gate = TickGate(["joints", "contacts"], optional=["reference"])
-        self._last_log = -1e9
+        self._warn = WarningThrottle(self.get_logger().warning)   # once a second per kind
         self.pub_odom = self.create_publisher(Odometry, "/state/odom", QOS)
         self.pub_error = self.create_publisher(TrackingError, "/state/error", QOS)
         self.pub_points = self.create_publisher(PointCloud2, "/sensing/points_world", QOS)
@@ -93,17 +94,11 @@ class SensingNode(Node):
         if waits:
             self.create_timer(min(0.01, min(waits) / 2), self._on_wait_timer)
 
-    def _log_throttled(self, text: str) -> None:
-        now = time.monotonic()
-        if now - self._last_log > 1.0:
-            self._last_log = now
-            self.get_logger().warning(text)
-
     def on_imu(self, msg: Imu) -> None:
         o, g, a = msg.orientation, msg.angular_velocity, msg.linear_acceleration
         stamp = seconds_of(msg.header.stamp)
         if not self.estimator.predict(stamp, (o.w, o.x, o.y, o.z), (g.x, g.y, g.z), (a.x, a.y, a.z)):
-            self._log_throttled(f"IMU sample skipped: {self.estimator.last_reason}")
+            self._warn(f"IMU sample skipped: {self.estimator.last_reason}", "imu")
         self._imu_t = max(self._imu_t, stamp)
         self._try_tick()
 
@@ -143,8 +138,8 @@ class SensingNode(Node):
         for name in missing:
             self.expired_waits[name] += 1
         if missing:
-            self._log_throttled(f"t={t:.2f}: no {' and no '.join(missing)} for this tick within the wait "
-                                f"(waits run out so far: {self.expired_waits}); going on with the inputs at hand")
+            self._warn(f"t={t:.2f}: no {' and no '.join(missing)} for this tick within the wait "
+                       f"(waits run out so far: {self.expired_waits}); going on with the inputs at hand", "wait")
         self._pending = None
         self.on_tick(t, self.gate.take(t))
 
@@ -163,12 +158,12 @@ class SensingNode(Node):
         try:
             order = [index[n] for n in JOINT_NAMES]
         except KeyError as err:
-            self._log_throttled(f"joint state without {err}: correction skipped")
+            self._warn(f"joint state without {err}: correction skipped", "joints")
             return
         q = np.asarray(joints.position)[order]
         dq = np.asarray(joints.velocity)[order]
         if not self.estimator.correct(t, q, dq, list(contacts.in_contact)):
-            self._log_throttled(f"leg correction skipped: {self.estimator.last_reason}")
+            self._warn(f"leg correction skipped: {self.estimator.last_reason}", "correction")
         est = self.estimator.estimate()
         ref = inputs.get("reference")
         vx, wz = (ref.twist.linear.x, ref.twist.angular.z) if ref is not None else self.default_ref.at(t)
@@ -181,8 +176,8 @@ class SensingNode(Node):
             pose_cov = [0.0] * 36
             pose_cov[ATTITUDE_STALE_INDEX] = -1.0
             odom.pose.covariance = pose_cov
-            self._log_throttled(f"no IMU sample for {self.estimator.imu_age(t):.2f} s at t={t:.2f}: the attitude "
-                                "is stale (flagged in /state/odom)")
+            self._warn(f"no IMU sample for {self.estimator.imu_age(t):.2f} s at t={t:.2f}: the attitude "
+                       "is stale (flagged in /state/odom)", "attitude_stale")
         self.pub_odom.publish(odom)
         err = TrackingError(s=est.s.tolist(), s_d=s_d.tolist(), e=e.tolist())
         err.header.stamp = stamp_of(t)
@@ -213,7 +208,7 @@ class SensingNode(Node):
             est = self.estimator.estimate()
         res = self.cloud.process(cloud_to_points(msg), stamp, est.stamp, est.position, est.quat_wxyz)
         if not res.ok:
-            self._log_throttled(f"cloud at t={stamp:.2f} rejected ({res.status}): {res.reason}")
+            self._warn(f"cloud at t={stamp:.2f} rejected ({res.status}): {res.reason}", "cloud")
         # a rejected cloud goes out empty: navigation, waiting for this tick's cloud, re-plans at once
         self.pub_points.publish(points_to_cloud(res.points if res.ok else np.zeros((0, 3)), stamp, "odom"))
 

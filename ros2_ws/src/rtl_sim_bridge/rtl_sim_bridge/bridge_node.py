@@ -33,6 +33,7 @@ from std_srvs.srv import SetBool  # noqa: E402
 from rtl_common.config import ConfigError, overrides_parameter  # noqa: E402
 from rtl_common.ros import graph_qos, run_node  # noqa: E402
 from rtl_common.ros_convert import odometry, seconds_of, stamp_of  # noqa: E402
+from rtl_common.throttle import WarningThrottle  # noqa: E402
 from rtl_interfaces.msg import FootContacts, JointCommands, SimStatus  # noqa: E402
 from rtl_interfaces.srv import ResetSim, StepSim  # noqa: E402
 from rtl_sim_bridge.go2_model import JOINT_NAMES, LEG_NAMES  # noqa: E402
@@ -85,9 +86,8 @@ class SimBridgeNode(Node):
         self._rtf = 0.0
         self._rtf_window = (time.monotonic(), self.sim.time)
         self._waiting_since = time.monotonic()
-        self._last_reject_log = -1e9
+        self._warn = WarningThrottle(self.get_logger().warning)
         self.lockstep_timeouts = 0  # lockstep ticks advanced without a command (the run left lockstep)
-        self._last_timeout_log = -1e9
         period = 1.0 / r.control_hz
         if self.lockstep:
             self.create_timer(min(0.05, self.cfg.lockstep_timeout_s / 4), self.on_lockstep_watchdog)
@@ -123,13 +123,9 @@ class SimBridgeNode(Node):
             self._waiting_since = time.monotonic()
         elif time.monotonic() - self._waiting_since > self.cfg.lockstep_timeout_s:
             self.lockstep_timeouts += 1
-            now = time.monotonic()
-            if now - self._last_timeout_log >= 1.0:
-                self._last_timeout_log = now
-                self.get_logger().warning(
-                    f"lockstep: no command for sim time {self.sim.time:.3f} s within lockstep_timeout_s "
-                    f"{self.cfg.lockstep_timeout_s:g} s of wall time: advanced on the last one "
-                    f"({self.lockstep_timeouts} such ticks so far)")
+            self._warn(f"lockstep: no command for sim time {self.sim.time:.3f} s within lockstep_timeout_s "
+                       f"{self.cfg.lockstep_timeout_s:g} s of wall time: advanced on the last one "
+                       f"({self.lockstep_timeouts} such ticks so far)", "lockstep_timeout")
             self.advance(self.sim.steps_per_tick)
 
     # -- inputs ----------------------------------------------------------------------------
@@ -137,11 +133,7 @@ class SimBridgeNode(Node):
         stamp = seconds_of(msg.header.stamp)
         reason = self.sim.submit_command(msg.name, msg.q, msg.dq, msg.kp, msg.kd, msg.tau_ff, stamp)
         if reason:
-            now = time.monotonic()
-            if now - self._last_reject_log >= 1.0:
-                self._last_reject_log = now
-                self.get_logger().warning(
-                    f"rejected /joint_commands ({self.sim.rejected_commands} so far): {reason}")
+            self._warn(f"rejected /joint_commands ({self.sim.rejected_commands} so far): {reason}", "rejected")
             return
         if self.lockstep and stamp >= self.sim.time - 0.5 * self.sim.dt:
             self._command_ready = True
