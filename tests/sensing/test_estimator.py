@@ -256,3 +256,47 @@ def test_estimator_on_the_simulator_swaying_and_pushed():
     assert r["h"] <= 0.02, r
     assert r["v"] <= 0.08 and r["vx"] <= 0.08, r
     assert not sim.fallen()
+
+
+def test_first_measurement_from_one_leg_sets_the_height_not_the_velocity(robot):
+    """One just-landed foot reads the landing's joint rates, not the base's velocity: the first
+    measurement takes its height, and its velocity only with ``init_velocity_legs`` stance legs."""
+    est = StateEstimator(load_estimator_config(), robot=robot)
+    quat = yaw_quat(0.0)
+    est.predict(0.00, quat, np.zeros(3), np.array([0.0, 0.0, G]))
+    est.predict(0.01, quat, np.zeros(3), np.array([0.5, 0.0, G]))      # the IMU: vx 0.005 m/s
+    v_before = est.estimate().v_world.copy()
+    assert est.update_measurement(0.01, [-0.6, 0.6, -0.2], 0.37, n_stance=1)
+    e = est.estimate()
+    assert e.initialised and e.height == pytest.approx(0.37)
+    np.testing.assert_array_equal(e.v_world, v_before)                # the foot's velocity is not taken
+    assert "height only" in est.last_reason
+    assert e.covariance[3, 3] == pytest.approx(est.R[3, 3]) and not e.covariance[3, :3].any()
+    full = StateEstimator(load_estimator_config(), robot=robot)
+    assert full.update_measurement(0.01, [0.1, 0.0, 0.0], 0.30, n_stance=3)
+    assert full.estimate().v_world == pytest.approx([0.1, 0.0, 0.0])   # enough legs: both are taken
+
+
+def test_the_walking_start_reads_no_false_velocity():
+    """The walking controller lands the robot from its 5 mm start drop on one foot first. The estimate
+    at the landing stays within 0.3 m/s of the true velocity; taking that foot's velocity as the first
+    measurement (``init_velocity_legs: 1``, the behaviour before) read about 0.7 m/s, which put e outside
+    S at tick 1 and started the teacher on a velocity that was not there."""
+    from rtl_bringup.fast_loop import FastLoop, LoopOptions
+
+    def worst_error(cfg_overrides: dict) -> float:
+        loop = FastLoop(LoopOptions(world="flat", seed=0, navigation=False, teacher=False, max_time_s=1.0), None)
+        try:
+            loop.estimator.cfg = load_estimator_config(overrides=cfg_overrides)
+            loop.reset(0)
+            worst = 0.0
+            while loop.sim.time < 0.5:
+                loop.step()
+                err = loop.estimator.estimate().v_world - loop.sim.ground_truth().lin_vel_world
+                worst = max(worst, float(np.abs(err).max()))
+            return worst
+        finally:
+            loop.close()
+
+    assert worst_error({}) < 0.3
+    assert worst_error({"init_velocity_legs": 1}) > 0.5

@@ -18,6 +18,10 @@ REFERENCE.md §7. Filter state ``x = [vx, vy, vz, h]``: base linear velocity in 
 
   ``H = I``; ``R_meas = r_scale diag(r_diag)``. Legs whose velocity is farther than
   ``leg_outlier_mps`` from the stance legs' median are dropped (slipping / just-landed feet).
+- **Start** (``init_from_first_measurement``): the first measurement sets ``h``, and ``v`` too when
+  it comes from at least ``init_velocity_legs`` stance legs; from fewer (the walking start lands on
+  one foot, whose joint rates read about 0.7 m/s that the base does not have), ``v`` keeps the
+  IMU's prediction and later measurements correct it.
 - Orientation is the IMU quaternion; angular velocity is the gyro. Position: ``x, y``
   integrated from the filtered velocity (drifts; there is no absolute fix), ``z = h``. With no IMU
   sample for more than ``imu_timeout_s`` the estimate is ``attitude_stale`` (nothing replaces the
@@ -64,7 +68,11 @@ class EstimatorConfig:
     initial_velocity_std: float = spec(0.1, gt=0.0, le=10.0, doc="m/s, P0")
     initial_height_std: float = spec(0.05, gt=0.0, le=10.0, doc="m, P0")
     initial_height: float = spec(0.30, ge=0.0, le=2.0, doc="m, used until the first leg measurement")
-    init_from_first_measurement: bool = spec(True, doc="the first leg measurement sets v and h directly")
+    init_from_first_measurement: bool = spec(True, doc="the first leg measurement sets h (and v) directly")
+    init_velocity_legs: int = spec(3, ge=1, le=4,
+                                   doc="stance legs the first measurement needs to set v as well (fewer: v keeps "
+                                       "the IMU's prediction); one just-landed foot reads the landing's joint "
+                                       "rates, not the base's velocity")
     max_dt: float = spec(0.05, gt=0.0, le=1.0, doc="s; a longer IMU gap is integrated as this (and counted)")
     min_stance_legs: int = spec(1, ge=1, le=4, doc="feet in contact needed for a correction")
     leg_outlier_mps: float = spec(0.5, gt=0.0, le=10.0,
@@ -320,8 +328,14 @@ class StateEstimator:
         self.n_stance = int(n_stance)
         self.stamp = max(self.stamp, float(stamp))
         if not self.initialised and self.cfg.init_from_first_measurement:
-            self.x = z
-            self.P = self.R.copy()
+            if n_stance >= self.cfg.init_velocity_legs:
+                self.x = z
+                self.P = self.R.copy()
+            else:                                     # the height only; v stays the IMU's, with its covariance
+                self.x[3] = z[3]
+                self.P[3, :] = self.P[:, 3] = 0.0
+                self.P[3, 3] = self.R[3, 3]
+                self._note(f"initialised from {n_stance} stance legs: the height only")
             self.initialised = True
             return True
         self.initialised = True

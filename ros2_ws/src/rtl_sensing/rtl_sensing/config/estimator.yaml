@@ -8,7 +8,9 @@ gravity: 9.81                 # m/s^2, subtracted from the world-frame specific 
 initial_velocity_std: 0.1     # m/s, initial covariance
 initial_height_std: 0.05      # m, initial covariance
 initial_height: 0.30          # m, height reported until the first leg measurement
-init_from_first_measurement: true   # the first leg measurement sets v and h directly
+init_from_first_measurement: true   # the first leg measurement sets h (and v) directly
+init_velocity_legs: 3         # stance legs that first measurement needs to set v too; fewer: v stays the IMU's
+                              # (the walking start lands on one foot, whose joint rates read ~0.7 m/s)
 max_dt: 0.05                  # s, a longer gap between IMU samples is integrated as this (counted)
 min_stance_legs: 1            # feet in contact needed to correct; fewer -> predict only
 leg_outlier_mps: 0.5          # m/s, with >= 3 stance legs drop a leg this far from their median velocity
