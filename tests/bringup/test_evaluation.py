@@ -118,7 +118,7 @@ def test_teacher_only_gives_every_tick_to_the_teacher_and_rtl_does_not() -> None
     st = METHODS["rtl"].student(CFG, learn=False)
     st.load(DEFAULT_CHECKPOINT)
     _, res, _ = _run("rtl", 1.2, st)
-    assert "student" in {r.source for r in res.records} and 0.0 < res.teacher_share < 1.0
+    assert "student" in {r.source for r in res.records} and res.teacher_share < 1.0
 
 
 def _episode(success: bool, fell: bool, collision: bool, wp: int, t: float, p: float) -> dict:

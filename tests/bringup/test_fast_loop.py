@@ -50,7 +50,7 @@ def test_teacher_alone_walks_and_the_same_seed_repeats() -> None:
         loop.close()
     assert not a.fell and a.ticks == 150
     assert a.teacher_share == 1.0                      # no student: every tick is the teacher's
-    # the start-up transient (one foot down, estimated vx jumps) may be outside S at tick 1
+    # a start-up trigger at tick 1 is allowed (the estimator no longer reads a false velocity there: tests/sensing)
     assert {r.reason for r in a.records} - {"student_missing", "teacher_window", "trigger_margin_no_prev",
                                             "trigger_outside_S", "handback+student_missing", "repatch"} == set()
     np.testing.assert_array_equal(np.array([r.applied for r in a.records]), np.array([r.applied for r in b.records]))

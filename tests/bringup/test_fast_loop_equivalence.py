@@ -26,12 +26,17 @@ SECONDS = 10.0
 # tick 1, and the start-up's teacher window amplified that to 1.5e-2 by tick 100: the walk is chaotic, so
 # any tolerance would hide a real difference sooner or later. A wiring or timing difference gives O(1).
 DETERMINISTIC_TEACHER = "{worker: {mode: inline, ahead: false}, solver: {wall_clock_budgets: false}}"
+# The `wild` teacher profile (attitude rows): on flat ground the default profile's h and vx rows leave the
+# shipped student alone for these 10 s (since session 19 the start no longer triggers a patch), and the
+# test must see the teacher act, hand back and the coordinator decide. `wild` patches once here.
+PROFILE = "wild"
 
 
 def _fast_loop_run() -> dict[int, tuple[np.ndarray, str]]:
     student = LearningStudent(load_student_config(overrides={"learner": {"mode": "inline"}}), learn=False)
     student.load(DEFAULT_CHECKPOINT)
-    loop = FastLoop(LoopOptions(world="flat", seed=0, navigation=False, max_time_s=SECONDS), student)
+    loop = FastLoop(LoopOptions(world="flat", seed=0, navigation=False, max_time_s=SECONDS, teacher_profile=PROFILE),
+                    student)
     try:
         res = loop.run_episode(seed=0)
     finally:
@@ -44,8 +49,8 @@ def _graph_run() -> dict[int, tuple[np.ndarray, str]]:
               {"mode": "lockstep", "world": "flat", "seed": 0,
                "overrides": "{start_paused: true, camera_enabled: false, lockstep_timeout_s: 30}"}),
              ("sensing", "rtl_sensing.sensing_node", {"mode": "lockstep"}),
-             ("teacher", "rtl_locomotion.teacher_node", {"overrides": DETERMINISTIC_TEACHER}),
-             ("coordinator", "rtl_locomotion.coordinator_node", {"mode": "lockstep"}),
+             ("teacher", "rtl_locomotion.teacher_node", {"config": PROFILE, "overrides": DETERMINISTIC_TEACHER}),
+             ("coordinator", "rtl_locomotion.coordinator_node", {"mode": "lockstep", "teacher_config": PROFILE}),
              ("student", "rtl_locomotion.student_node", {"checkpoint": str(DEFAULT_CHECKPOINT), "learn": False}),
              ("leg_controller", "rtl_locomotion.leg_controller_node",
               {"action_source": "topic", "wait_for_reference": False, "mode": "lockstep"})]

@@ -52,9 +52,14 @@ def test_bad_student_does_not_bring_the_robot_down(tmp_path: Path, kind: str) ->
     node(prof, "teacher")["params"] = {"config": "wild", "overrides": "{worker: {mode: inline, ahead: false}, "
                                                                       "solver: {wall_clock_budgets: false}}"}
     node(prof, "coordinator")["params"]["teacher_config"] = "wild"
-    # no wait may run out on a loaded machine: the student's is lockstep's 1 s again (this one always
-    # answers), and the bridge, last in the chain, waits for the tick's command far longer than the rest
-    node(prof, "coordinator")["params"]["student_wait_s"] = 1.0
+    # no wait may run out on a loaded machine (every input here comes, only late): each node waits for its
+    # tick's inputs far longer than lockstep's defaults (measured: under a training run beside it, the leg
+    # controller's 0.4 s state wait ran out at tick 0), and the bridge, last in the chain, longest
+    for name, waits in (("sensing", {"imu_wait_s": 5.0, "reference_wait_s": 5.0}),
+                        ("navigation", {"cloud_wait_s": 5.0}),
+                        ("coordinator", {"student_wait_s": 5.0}),
+                        ("leg_controller", {"state_wait_s": 10.0, "action_wait_s": 10.0})):
+        node(prof, name).setdefault("params", {}).update(waits)
     node(prof, "sim_bridge")["params"]["overrides"] = "{pushes: false, lockstep_timeout_s: 30}"
     run = launch(tmp_path, prof, timeout_s=900.0)
     assert run.rc == 0, run.tail()
