@@ -22,7 +22,9 @@ def test_follows_the_gymnasium_api():
 
 
 def test_an_episode_runs_to_its_time_limit_with_the_reward_terms():
-    env = _env(max_time_s=0.5)
+    # A zero action asks for no attitude correction: the robot rolls over in 0.46 s, which the default
+    # teacher profile (h and vx rows) does not see; the `wild` profile's attitude rows take over at tick 3.
+    env = _env(max_time_s=0.5, teacher_profile="wild")
     try:
         obs, info = env.reset(seed=0)
         assert obs.shape == (12,) and info["world_seed"] == 0

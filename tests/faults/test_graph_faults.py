@@ -130,13 +130,18 @@ def test_recorder_killed(tmp_path: Path) -> None:
 
 
 def test_teacher_lmi_infeasible(tmp_path: Path) -> None:
+    # the push of the next case takes e out of L, so the teacher must act (the start no longer patches)
+    push_at = FAULT_AT_S + 2.0
     prof = base_profile()
+    prof["world"] = world_with_pushes(tmp_path, [{"time_s": push_at, "force_n": [-100.0, 0.0, 0.0],
+                                                  "duration_s": 0.1}])
+    node(prof, "sim_bridge")["params"]["overrides"] = "{pushes: true}"
     node(prof, "teacher")["params"] = {"overrides": "{patch: {alpha: 0.05}}"}   # alpha < (1 + 1/gamma) kappa
-    run = launch(tmp_path, prof)
+    run = launch(tmp_path, prof, until_s=push_at + 2.5)
     assert run.rc == 0, run.tail()
     assert "no default gain" in run.out, run.tail()
     rb = read_run(run.bag)
-    assert_common(run, rb, 0.0, ("teacher_window", "trigger"))
+    assert_common(run, rb, push_at, ("teacher_window", "trigger"))
     windows = [c for r, c in zip(rb.reasons, rb.certified) if r == "teacher_window"]
     assert windows and not any(windows)                          # every teacher tick flagged uncertified
     assert set(rb.teacher_levels) == {"standstill"}, set(rb.teacher_levels)
