@@ -25,9 +25,10 @@ def test_student_node_acts_every_tick_and_keeps_the_robot_walking(tmp_path: Path
               {"mode": "lockstep", "world": "flat", "overrides": "{start_paused: true, camera_enabled: false}"}),
              ("sensing", "rtl_sensing.sensing_node", {}),
              ("teacher", "rtl_locomotion.teacher_node", {}),
-             # lockstep, as the bridge: the coordinator waits for the student as long as the graph does (its
-             # realtime 0.05 s found 4 answers late once on a slow stretch of the machine, session 18)
-             ("coordinator", "rtl_locomotion.coordinator_node", {"mode": "lockstep"}),
+             # lockstep, as the bridge, and longer: its realtime 0.05 s found 4 answers late once on a slow
+             # stretch of the machine (session 18), lockstep's 1 s one answer once (session 19, when the start
+             # no longer had a teacher window that hid the first ticks' answers); a stuck student still shows
+             ("coordinator", "rtl_locomotion.coordinator_node", {"mode": "lockstep", "student_wait_s": 5.0}),
              ("student", "rtl_locomotion.student_node", {"checkpoint": str(ckpt)}),
              ("leg_controller", "rtl_locomotion.leg_controller_node",
               {"action_source": "topic", "wait_for_reference": False})]
