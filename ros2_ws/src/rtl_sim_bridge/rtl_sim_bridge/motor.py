@@ -111,30 +111,11 @@ def validate_command(names: list[str], q: list[float], dq: list[float], kp: list
 
 def clamp_torque(tau: np.ndarray, dq: np.ndarray, limits: MotorLimits) -> np.ndarray:
     """Clamp desired torques (N m) to the speed-derated limits at joint speeds ``dq`` (rad/s)."""
-    out = np.array(tau, dtype=float)
-    n = out.shape
-    _clamp_in_place(out, np.asarray(dq, dtype=float), limits, np.empty(n), np.empty(n), np.empty(n, dtype=bool))
-    return out
-
-
-def _clamp_in_place(tau: np.ndarray, dq: np.ndarray, limits: MotorLimits, w1: np.ndarray, w2: np.ndarray,
-                    mask: np.ndarray) -> None:
-    """:func:`clamp_torque` on ``tau`` in place, with work arrays ``w1``, ``w2`` (float) and ``mask`` (bool)
-    of its shape: every physics step runs this, so it allocates nothing. The limit is the torque limit,
-    derated by ``max(1 - |dq| / speed, 0)`` where ``tau`` drives the joint on in the way it turns
-    (``tau dq > 0``); 1 - |dq| / speed <= 1 needs no upper clip."""
-    np.abs(dq, out=w1)
-    np.divide(w1, limits.speed, out=w1)
-    np.subtract(1.0, w1, out=w1)
-    np.maximum(w1, 0.0, out=w1)
-    np.multiply(limits.torque, w1, out=w1)          # the derated limit
-    np.multiply(tau, dq, out=w2)
-    np.greater(w2, 0.0, out=mask)
-    np.copyto(w2, limits.torque)
-    np.copyto(w2, w1, where=mask)                   # the limit that applies to each joint
-    np.negative(w2, out=w1)
-    np.maximum(tau, w1, out=tau)
-    np.minimum(tau, w2, out=tau)
+    # np.minimum / np.maximum instead of np.clip: the same values, a fraction of the call overhead
+    # (this runs every physics step); 1 - |dq| / speed <= 1 needs no upper clip
+    derate = np.maximum(1.0 - np.abs(dq) / limits.speed, 0.0)
+    lim = np.where(tau * dq > 0.0, limits.torque * derate, limits.torque)
+    return np.minimum(np.maximum(tau, -lim), lim)
 
 
 class MotorModel:
@@ -146,8 +127,6 @@ class MotorModel:
         self.active: MotorCommand | None = None
         self.last_valid_time = -math.inf
         self.damping = True
-        n = len(limits.names)
-        self._w1, self._w2, self._mask = np.empty(n), np.empty(n), np.empty(n, dtype=bool)   # work arrays
 
     def reset(self) -> None:
         self._pending.clear()
@@ -162,26 +141,13 @@ class MotorModel:
 
     def torques(self, q: np.ndarray, dq: np.ndarray, now: float) -> np.ndarray:
         """Joint torques (N m) at sim time ``now`` from measured q (rad) and dq (rad/s)."""
-        return self.torques_into(np.empty(len(self.limits.names)), q, dq, now)
-
-    def torques_into(self, out: np.ndarray, q: np.ndarray, dq: np.ndarray, now: float) -> np.ndarray:
-        """:meth:`torques` written into ``out`` (12,), which is returned; allocates nothing (the
-        simulator's per-step path). ``out`` must not share memory with ``q`` or ``dq``."""
         while self._pending and self._pending[0][0] <= now + 1e-9:
             self.active = self._pending.popleft()[1]
         self.damping = self.active is None or now - self.last_valid_time > self.cfg.command_timeout_s
-        w1, w2 = self._w1, self._w2
         if self.damping:
-            np.multiply(-self.cfg.damping_kd, dq, out=out)
+            tau = -self.cfg.damping_kd * dq
         else:
             c = self.active
             assert c is not None
-            # kp (q_des - q) + kd (dq_des - dq) + tau_ff, summed in that order
-            np.subtract(c.q, q, out=w1)
-            np.multiply(c.kp, w1, out=w1)
-            np.subtract(c.dq, dq, out=w2)
-            np.multiply(c.kd, w2, out=w2)
-            np.add(w1, w2, out=out)
-            np.add(out, c.tau_ff, out=out)
-        _clamp_in_place(out, dq, self.limits, w1, w2, self._mask)
-        return out
+            tau = c.kp * (c.q - q) + c.kd * (c.dq - dq) + c.tau_ff
+        return clamp_torque(tau, dq, self.limits)

@@ -93,7 +93,6 @@ class Simulator:
             speed=np.array(rc.max_joint_speeds, dtype=float),
         )
         self.motor = MotorModel(self.limits, self.cfg.motor)
-        self._tau = np.empty(len(JOINT_NAMES))     # the motor model's torques of a step, before they go to ctrl
         self.camera = DepthCamera(m, self.cfg.camera, seed=seed) if self.cfg.camera_enabled else None
         self.reset_state()
 
@@ -163,9 +162,8 @@ class Simulator:
         """Advance ``n`` physics steps: motor torques, scheduled pushes, integration."""
         d, m = self.data, self.model
         pushes = self.cfg.pushes and bool(self.world.pushes)
-        tau, torques_into = self._tau, self.motor.torques_into
         for _ in range(n):
-            d.ctrl[self._act] = torques_into(tau, d.qpos[self._qadr], d.qvel[self._vadr], d.time)
+            d.ctrl[self._act] = self.motor.torques(d.qpos[self._qadr], d.qvel[self._vadr], d.time)
             if pushes:
                 d.xfrc_applied[self._base, :3] = self._push_force(d.time)
             mujoco.mj_step(m, d)
