@@ -129,13 +129,22 @@ def test_recorder_killed(tmp_path: Path) -> None:
     assert np.all(np.diff(part.clock) < 0.0201)
 
 
-def test_teacher_lmi_infeasible(tmp_path: Path) -> None:
-    # the push of the next case takes e out of L, so the teacher must act (the start no longer patches)
-    push_at = FAULT_AT_S + 2.0
+PUSH_AT_S = FAULT_AT_S + 2.0   # sim s: the backward push of the cases below
+
+
+def _pushed_profile(tmp_path: Path) -> dict:
+    """The base profile with one 10 N s backward push at ``PUSH_AT_S`` (100 N for 0.1 s), and only it."""
     prof = base_profile()
-    prof["world"] = world_with_pushes(tmp_path, [{"time_s": push_at, "force_n": [-100.0, 0.0, 0.0],
+    prof["world"] = world_with_pushes(tmp_path, [{"time_s": PUSH_AT_S, "force_n": [-100.0, 0.0, 0.0],
                                                   "duration_s": 0.1}])
     node(prof, "sim_bridge")["params"]["overrides"] = "{pushes: true}"
+    return prof
+
+
+def test_teacher_lmi_infeasible(tmp_path: Path) -> None:
+    # the push of the next case takes e out of L, so the teacher must act (the start no longer patches)
+    push_at = PUSH_AT_S
+    prof = _pushed_profile(tmp_path)
     node(prof, "teacher")["params"] = {"overrides": "{patch: {alpha: 0.05}}"}   # alpha < (1 + 1/gamma) kappa
     run = launch(tmp_path, prof, until_s=push_at + 2.5)
     assert run.rc == 0, run.tail()
@@ -152,11 +161,8 @@ def test_push_beyond_the_learning_margin(tmp_path: Path) -> None:
     # -0.62 from -0.05 ... -0.11), so it leaves L (|e_vx| <= 0.28) from anywhere in L's upper 90 %
     # The world schedules the push in absolute sim time, as late as the stall above, and the run is
     # stopped 2.5 s after it.
-    push_at = FAULT_AT_S + 2.0
-    prof = base_profile()
-    prof["world"] = world_with_pushes(tmp_path, [{"time_s": push_at, "force_n": [-100.0, 0.0, 0.0],
-                                                  "duration_s": 0.1}])
-    node(prof, "sim_bridge")["params"]["overrides"] = "{pushes: true}"      # this push, and only this one
+    push_at = PUSH_AT_S
+    prof = _pushed_profile(tmp_path)
     run = launch(tmp_path, prof, until_s=push_at + 2.5)
     assert run.rc == 0, run.tail()
     assert run.armed_at < push_at, (run.armed_at, run.tail())
