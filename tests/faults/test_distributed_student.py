@@ -13,10 +13,10 @@ brings it back, and writes what it saw as JSON. The test then checks: the studen
 cut; the coordinator gave the robot to the teacher within two ticks of the last student action; no
 fall; the student took over again soon after the link came back.
 
-What the coordinator node reports on a cut (measured): the tick after the last student action still
-reads ``student`` (the latest action, stamped one tick earlier, is within ``stale_after_s``), the
-next ``student_stale``, with the teacher acting from then on; ``student_missing`` / ``student_held``
-only appear when no student action was ever received. Both reasons are accepted here.
+What the coordinator node reports on a cut: the tick after the last student action reads
+``student_held`` (the latest action, stamped one tick earlier, is within ``stale_after_s``: it is
+applied once more; up to session 19 this tick read ``student``), the next ``student_stale``, with
+the teacher acting from then on. Both ``student`` and ``student_held`` are accepted for the bridged tick.
 """
 from __future__ import annotations
 

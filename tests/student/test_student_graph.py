@@ -25,10 +25,9 @@ def test_student_node_acts_every_tick_and_keeps_the_robot_walking(tmp_path: Path
               {"mode": "lockstep", "world": "flat", "overrides": "{start_paused: true, camera_enabled: false}"}),
              ("sensing", "rtl_sensing.sensing_node", {}),
              ("teacher", "rtl_locomotion.teacher_node", {}),
-             # lockstep, as the bridge, and longer: its realtime 0.05 s found 4 answers late once on a slow
-             # stretch of the machine (session 18), lockstep's 1 s one answer once (session 19, when the start
-             # no longer had a teacher window that hid the first ticks' answers); a stuck student still shows
-             ("coordinator", "rtl_locomotion.coordinator_node", {"mode": "lockstep", "student_wait_s": 5.0}),
+             # lockstep, as the bridge: its realtime 0.05 s found 4 answers late once on a slow stretch of the
+             # machine (session 18)
+             ("coordinator", "rtl_locomotion.coordinator_node", {"mode": "lockstep"}),
              ("student", "rtl_locomotion.student_node", {"checkpoint": str(ckpt)}),
              ("leg_controller", "rtl_locomotion.leg_controller_node",
               {"action_source": "topic", "wait_for_reference": False})]
@@ -55,17 +54,21 @@ def test_student_node_acts_every_tick_and_keeps_the_robot_walking(tmp_path: Path
         statuses = list(status)
     ticks = [t for t in errors if 0.5 <= t <= 6.0]
     assert len(ticks) > 250
-    # every error is answered, stamped with its tick. The first ticks can still be lost while DDS
-    # finishes matching (the coordinator does not wait for a student that has not answered yet), and the
-    # probe may lose a sample on a loaded machine, so it counts from its first student action on, which
-    # must come within 2 s (an idle CI-like run saw 1.16 s); the hard check is the coordinator's below:
-    # from then on (1 s at the earliest) it never found one missing, late, held or outside A.
-    assert actions and min(actions) <= 2.0, f"no student action at the probe by 2 s (first: {min(actions, default=None)})"
-    up = max(1.0, min(actions) + 0.1)
+    # Every error is answered, stamped with its tick, once DDS has matched the student with the sensing
+    # node and with the coordinator. The probe seeing all the endpoints does not mean those pairs have
+    # matched: on a loaded machine the student's first action reached the probe at up to 1.26 s and the
+    # coordinator at up to 1.52 s (session 20, 5 of 12 runs late), and until then the coordinator decided
+    # without it (student_missing or _stale: the teacher acts, as it must). So the probe counts
+    # from its first student action and the coordinator from its first student decision; both must come
+    # within 2.5 s, and from then on the coordinator never found one missing, late, held or outside A
+    # (a student that skips one tick fails here: student_held).
+    assert actions and min(actions) <= 2.5, f"no student action at the probe by 2.5 s (first: {min(actions, default=None)})"
     unseen = [t for t in ticks if t >= min(actions) and t not in actions]
     assert len(unseen) <= 2, f"{len(unseen)} ticks without a student action at the probe: {unseen[:10]}"
     a = np.array([actions[t] for t in ticks if t in actions])
     assert np.all(np.abs(a[:, :3]) <= 10.0) and np.all(np.abs(a[:, 3:]) <= 20.0)
+    up = min((seconds_of(m.header.stamp) for m in statuses if m.reason == "student"), default=None)
+    assert up is not None and up <= 2.5, f"the coordinator decided on no student action by 2.5 s (first: {up})"
     late = [m for m in statuses if up <= seconds_of(m.header.stamp) <= 6.0]
     reasons = Counter(m.reason for m in late)
     # The coordinator never had to replace this student's action (late, missing, out of A) ...

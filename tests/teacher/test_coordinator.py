@@ -256,6 +256,18 @@ def test_missing_student_held_one_tick_then_teacher() -> None:
     # missing from the very first tick: nothing to hold
     d = Feed()(IN_L, student=None)
     assert d.reason == co.R_MISSING and np.array_equal(d.applied, TEACHER)
+    # after a rejected action there is nothing to hold either: not even the accepted one before it
+    for bad, reason in ((np.full(6, np.nan), co.R_NONFINITE), (np.array([0, 0, 10.5, 0, 0, 0]), co.R_OUTSIDE_A)):
+        f = Feed()
+        f(IN_L)
+        assert f(IN_L, student=bad).reason == reason
+        d = f(IN_L, student=None)
+        assert d.reason == co.R_MISSING and np.array_equal(d.applied, TEACHER)
+    # an unsound action stamped one tick back is rejected as such, not taken for a missing one
+    f = Feed()
+    f(IN_L)
+    d = f(IN_L, student=np.full(6, np.nan), stamp=0.0)
+    assert d.reason == co.R_NONFINITE and np.array_equal(d.applied, TEACHER)
 
 
 @pytest.mark.parametrize("student, stamp, reason", [
@@ -276,8 +288,17 @@ def test_bad_student_replaced_by_teacher(student, stamp, reason) -> None:  # noq
 
 def test_fresh_stamp_is_not_stale_and_unstamped_in_process() -> None:
     f = Feed()
-    d = f(IN_L, stamp=0.0 - 0.02)              # one period old: fine (limit 0.03 s)
+    d = f(IN_L, stamp=0.0 - 0.02)              # one period old, first tick: not stale, but nothing to hold
+    assert d.reason == co.R_MISSING and d.source == "teacher"
+    d = f(IN_L)
     assert d.reason == co.R_STUDENT
+    # the previous tick's action again (the student skipped this one): held for one tick, not "student"
+    d = f(IN_L, stamp=0.02 * (f.tick - 1))
+    assert d.reason == co.R_HELD and d.source == "student" and np.array_equal(d.applied, STUDENT)
+    # already the next tick's action (its error overtook this tick's decision): not this tick's either
+    assert f(IN_L).reason == co.R_STUDENT
+    d = f(IN_L, student=STUDENT * 2, stamp=0.02 * (f.tick + 1))
+    assert d.reason == co.R_HELD and np.array_equal(d.applied, STUDENT)
     c = Coordinator(CoordinatorConfig(), TCFG)
     d = c.step(0, 100.0, IN_L, None, STUDENT, None, None)   # no stamp: not checked
     assert d.reason == co.R_STUDENT

@@ -33,6 +33,7 @@ from typing import Callable
 import numpy as np
 
 from rtl_common.config import load_yaml, spec
+from rtl_common.sync import STAMP_TOLERANCE_S
 from rtl_locomotion.teacher_model import (ACTION_DIM, REGION_INVALID, REGION_L, REGION_OUTSIDE,
                                           STATE_DIM, EarlyHandbackConfig, ProbationConfig,
                                           StudentAuthorityConfig, TeacherAction, TeacherConfig, TeacherSets,
@@ -302,17 +303,23 @@ class Coordinator:
         self._last_tick = None
 
     def _student(self, t: float, action: object, stamp: float | None) -> tuple[np.ndarray | None, str]:
-        """The student's action if usable, else None and the reason."""
+        """The student's action if usable, else None and the reason. A sound action stamped with another
+        tick (the previous one, not yet stale; or already the next one) is not this tick's: this tick's is
+        missing, and held like any missing action. Only the last tick's accepted action is ever held: a
+        rejected one leaves nothing to hold."""
+        arr = _finite_action(action)
+        if (arr is not None and stamp is not None and math.isfinite(float(stamp)) and self.sets.in_A(arr)
+                and STAMP_TOLERANCE_S < abs(t - float(stamp)) and t - float(stamp) <= self.cfg.stale_after_s):
+            action = None
         if action is None:
             self._missing += 1
             if self._missing <= self.cfg.hold_missing_ticks and self._last_student is not None:
                 return self._last_student, R_HELD
             return None, R_MISSING
-        arr = _finite_action(action)
-        if arr is None:
-            self._missing = 0
-            return None, R_NONFINITE
         self._missing = 0
+        self._last_student = None
+        if arr is None:
+            return None, R_NONFINITE
         if stamp is not None and (not math.isfinite(float(stamp)) or t - float(stamp) > self.cfg.stale_after_s):
             return None, R_STALE
         if not self.sets.in_A(arr):

@@ -3,9 +3,9 @@
 Gathers by stamp `/state/error` and `/locomotion/teacher/patch` (required), and the student's
 `/locomotion/student/action` (waited for up to ``student_wait_s`` of wall time — 0.05 s in realtime,
 1 s in lockstep, parameter ``mode`` — while the student is live, i.e. answered one of the last two
-ticks, or has not answered yet and the run is in its first two ticks; then decided without it:
-missing, stale, non-finite or out-of-set student actions are replaced by the
-teacher's). Publishes `/locomotion/action` (AccelStamped, the applied action) and
+ticks, or has not answered yet and the run is in its first two ticks; then decided without it, and
+at once when the next tick's error or patch comes first: every tick gets its decision. Missing, stale,
+non-finite or out-of-set student actions are replaced by the teacher's). Publishes `/locomotion/action` (AccelStamped, the applied action) and
 `/locomotion/status` (rtl_interfaces/CoordinatorStatus: mode, reason, e, e'Pe, both candidates,
 patch age, certificate flag, counters). The state machine is :class:`Coordinator` (no ROS).
 
@@ -40,7 +40,7 @@ from sensor_msgs.msg import JointState  # noqa: E402
 from rtl_common.config import ConfigError  # noqa: E402
 from rtl_common.ros import graph_qos, run_node  # noqa: E402
 from rtl_common.ros_convert import accel_to_array, array_to_accel, seconds_of, stamp_of  # noqa: E402
-from rtl_common.sync import TickGate  # noqa: E402
+from rtl_common.sync import STAMP_TOLERANCE_S, TickGate  # noqa: E402
 from rtl_interfaces.msg import CoordinatorStatus, NavStatus, TeacherPatch, TrackingError, Transition  # noqa: E402
 from rtl_locomotion.coordinator import MODE_TEACHER, Coordinator, load_coordinator_config  # noqa: E402
 from rtl_locomotion.teacher_model import TeacherAction, load_teacher_config  # noqa: E402
@@ -102,7 +102,12 @@ class CoordinatorNode(Node):
 
     def _on(self, name: str):
         def callback(msg: Any) -> None:
-            self.gate.put(name, seconds_of(msg.header.stamp), msg)
+            stamp = seconds_of(msg.header.stamp)
+            if self._pending is not None and name in self.gate.required and stamp > self._pending[0] + STAMP_TOLERANCE_S:
+                # the next tick has begun while this one waits for the student: decide this one now, without
+                # it (held or missing), rather than lose it and report the next one as a state gap
+                self._try_decide(force=True)
+            self.gate.put(name, stamp, msg)
             self._try_decide()
         return callback
 
@@ -117,9 +122,9 @@ class CoordinatorNode(Node):
         # live: answered one of the last two ticks; before any answer, the first two ticks count
         # as live too (a student that is up gets its first tick, one that is not costs two waits)
         last = student[0] if student is not None else self._first_t - self.period
-        live = last >= t - 2.0 * self.period - 1e-4
-        if not force and live and last < t - 1e-4:
-            if self._pending is None or abs(self._pending[0] - t) > 1e-4:
+        live = last >= t - 2.0 * self.period - STAMP_TOLERANCE_S
+        if not force and live and last < t - STAMP_TOLERANCE_S:
+            if self._pending is None or abs(self._pending[0] - t) > STAMP_TOLERANCE_S:
                 self._pending = (t, time.monotonic())
             return  # wait a little for the student's action for this very tick
         self._pending = None
