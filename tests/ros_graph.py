@@ -10,6 +10,7 @@ import rclpy
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
+from rtl_common.graph_match import MatchWatcher
 from rtl_common.processes import NodeProcess, stop_all
 
 QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
@@ -73,6 +74,12 @@ class Probe(Node):
                     raise RuntimeError(f"{p.name} died (exit {p.proc.returncode}):\n{p.output()[-3000:]}")
             self.exe.spin_once(timeout_sec=0.01)
         return cond()
+
+    def unmatched(self, nodes: int, timeout: float = 60.0) -> list[str]:
+        """Wait until ``nodes`` nodes and this probe have matched every peer of their topics
+        (:mod:`rtl_common.graph_match`, as the launcher does before resuming a paused sim); returns
+        what was still unmatched at the timeout (``[]``: everything)."""
+        return MatchWatcher(self, self.spin_for).wait(nodes, timeout)
 
     def clear(self) -> None:
         self.msgs.clear()

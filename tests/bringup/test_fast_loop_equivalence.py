@@ -9,7 +9,6 @@ launcher's repeatable start.)
 from __future__ import annotations
 
 import numpy as np
-from geometry_msgs.msg import AccelStamped
 from std_srvs.srv import SetBool
 
 from ros_graph import nodes, probe
@@ -61,7 +60,8 @@ def _graph_run() -> dict[int, tuple[np.ndarray, str]]:
                             and p.count_publishers("/locomotion/action") >= 1
                             and p.count_publishers("/joint_commands") >= 1
                             and p.count_publishers("/locomotion/status") >= 1, 60.0, procs), "graph did not come up"
-        p.spin_for(1.0)                # let the coordinator's writer match this probe's reader too
+        unmatched = p.unmatched(len(graph))   # every reader (the probe's too) matched: tick 0 counts
+        assert not unmatched, unmatched
         pause.call_async(SetBool.Request(data=False))
         status = p.msgs["/locomotion/status"]
         assert p.spin_until(lambda: status and seconds_of(status[-1].header.stamp) >= SECONDS - 0.02, 240.0, procs)
@@ -72,7 +72,7 @@ def test_fast_loop_and_ros_graph_apply_the_same_actions_for_10_s() -> None:
     fast = _fast_loop_run()
     ros = _graph_run()
     assert len(fast) == int(round(SECONDS / 0.02))
-    ticks = sorted(fast)[1:]           # tick 0 (t = 0) is decided while the probe may still be matching
+    ticks = sorted(fast)
     missing = [k for k in ticks if k not in ros]
     assert not missing, f"the graph decided no action at ticks {missing[:10]}"
     a_fast = np.array([fast[k][0] for k in ticks])

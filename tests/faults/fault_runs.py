@@ -107,6 +107,12 @@ class Run:
     acted_at: float | None = None          # sim s at which the test's action ran
     duration_s: float = DURATION_S         # sim s after arming the profile asked for
     until_s: float | None = None           # sim s at which the test stopped the launch (SIGINT), if it did
+    progress: list[tuple[float, float]] = field(default_factory=list)  # (wall monotonic s, sim s) as printed
+
+    def sim_time_before(self, wall_s: float, sim_s: float) -> float:
+        """The sim s the launcher had printed ``wall_s`` wall seconds before it printed ``sim_s``."""
+        at = next(w for w, s in self.progress if s >= sim_s)
+        return max((s for w, s in self.progress if w <= at - wall_s), default=0.0)
 
     @property
     def armed_at(self) -> float:
@@ -145,7 +151,7 @@ def launch(tmp: Path, prof: dict[str, Any], act_at_s: float | None = None,
                             start_new_session=True)
     lines: list[str] = []
     pids: dict[str, int] = {}
-    state: dict[str, Any] = {"acted_at": None, "stopped": False}
+    state: dict[str, Any] = {"acted_at": None, "stopped": False, "progress": []}
 
     def pump() -> None:
         assert proc.stdout is not None
@@ -155,6 +161,8 @@ def launch(tmp: Path, prof: dict[str, Any], act_at_s: float | None = None,
             if m:
                 pids[m.group(1)] = int(m.group(2))
             m = re.search(r"\[launch\] sim time ([0-9.]+) s", line)
+            if m:
+                state["progress"].append((time.monotonic(), float(m.group(1))))
             if m and act is not None and state["acted_at"] is None and act_at_s is not None \
                     and float(m.group(1)) >= act_at_s:
                 state["acted_at"] = float(m.group(1))
@@ -180,7 +188,8 @@ def launch(tmp: Path, prof: dict[str, Any], act_at_s: float | None = None,
     dirs = sorted(p for p in runs.iterdir() if p.is_dir()) if runs.is_dir() else []
     bag = next((p for p in dirs if not p.name.endswith(("-coordinator", "-student"))), None)
     own = next((p for p in dirs if p.name.endswith("-coordinator")), None)
-    return Run(rc, "".join(lines), bag, own, pids, state["acted_at"], float(prof["duration_s"]), until_s)
+    return Run(rc, "".join(lines), bag, own, pids, state["acted_at"], float(prof["duration_s"]), until_s,
+               state["progress"])
 
 
 def kill(name: str, sig: int = signal.SIGKILL) -> Callable[[dict[str, int]], None]:

@@ -124,8 +124,12 @@ def test_recorder_killed(tmp_path: Path) -> None:
     # the kill came after arming, and the coordinator decided every tick to the end
     assert run.armed_at < run.acted_at and rb.status_t[-1] >= run.armed_at + DURATION_S - 0.1
     assert np.all(np.diff(rb.status_t[rb.status_t >= run.armed_at]) < 0.0201)
+    # the cut bag holds every chunk flushed before the kill: the recorder writes one at least every
+    # flush_period = 0.5 wall s, checked every 0.25 s, so it reaches the sim time of 1 wall s before
+    # the kill (0.25 s for delivery); in sim s that is more than 0.5 s when the graph runs faster than real time
     part = read_run(run.bag)
-    assert part.fall_time() is None and part.clock[-1] >= run.acted_at - 0.5
+    flushed = run.sim_time_before(1.0, run.acted_at)
+    assert part.fall_time() is None and part.clock[-1] >= flushed, (part.clock[-1], flushed, run.acted_at)
     assert np.all(np.diff(part.clock) < 0.0201)
 
 

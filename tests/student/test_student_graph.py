@@ -23,29 +23,29 @@ def test_student_node_acts_every_tick_and_keeps_the_robot_walking(tmp_path: Path
     ckpt = st.save(tmp_path / "student.pt")
     graph = [("sim_bridge", "rtl_sim_bridge.bridge_node",
               {"mode": "lockstep", "world": "flat", "overrides": "{start_paused: true, camera_enabled: false}"}),
-             ("sensing", "rtl_sensing.sensing_node", {}),
+             # every node in lockstep, as `rtl launch` runs a lockstep profile: none goes on without a tick's
+             # input (a realtime leg controller did, and a first tick whose patch came late went undecided)
+             ("sensing", "rtl_sensing.sensing_node", {"mode": "lockstep"}),
              ("teacher", "rtl_locomotion.teacher_node", {}),
-             # lockstep, as the bridge: its realtime 0.05 s found 4 answers late once on a slow stretch of the
-             # machine (session 18)
+             # (the coordinator's realtime 0.05 s student wait found 4 answers late once on a slow stretch of
+             # the machine, session 18)
              ("coordinator", "rtl_locomotion.coordinator_node", {"mode": "lockstep"}),
              ("student", "rtl_locomotion.student_node", {"checkpoint": str(ckpt)}),
              ("leg_controller", "rtl_locomotion.leg_controller_node",
-              {"action_source": "topic", "wait_for_reference": False})]
+              {"action_source": "topic", "wait_for_reference": False, "mode": "lockstep"})]
     with nodes(*graph) as procs, probe() as p:
         p.listen("/locomotion/status", CoordinatorStatus)
         p.listen("/locomotion/student/action", AccelStamped)
         p.listen("/state/error", TrackingError)
         pause = p.create_client(SetBool, "/sim/pause")
 
-        def listening(topic: str, node: str) -> bool:
-            return any(i.node_name == node for i in p.get_subscriptions_info_by_topic(topic))
-
-        # unpause only when the student hears the errors and the coordinator hears the student: a
-        # publisher being known is not enough (seen: the student's first action 0.6-2.0 s late)
+        # unpause only when every node (and the probe) has matched every publisher of its inputs: a
+        # publisher being known in the graph is not enough (seen: the student's first action reached the
+        # coordinator 0.8-1.5 s of sim time late in 5 of 12 runs)
         assert p.spin_until(lambda: pause.service_is_ready() and p.count_publishers("/locomotion/student/action") >= 1
-                            and p.count_publishers("/joint_commands") >= 1 and listening("/state/error", "student")
-                            and listening("/locomotion/student/action", "coordinator"), 60.0, procs), \
-            "graph did not come up"
+                            and p.count_publishers("/joint_commands") >= 1, 60.0, procs), "graph did not come up"
+        unmatched = p.unmatched(len(graph), 60.0)
+        assert not unmatched, unmatched
         pause.call_async(SetBool.Request(data=False))
         status = p.msgs["/locomotion/status"]
         assert p.spin_until(lambda: status and seconds_of(status[-1].header.stamp) >= 6.0, 120.0, procs)
@@ -54,31 +54,26 @@ def test_student_node_acts_every_tick_and_keeps_the_robot_walking(tmp_path: Path
         statuses = list(status)
     ticks = [t for t in errors if 0.5 <= t <= 6.0]
     assert len(ticks) > 250
-    # Every error is answered, stamped with its tick, once DDS has matched the student with the sensing
-    # node and with the coordinator. The probe seeing all the endpoints does not mean those pairs have
-    # matched: on a loaded machine the student's first action reached the probe at up to 1.26 s and the
-    # coordinator at up to 1.52 s (session 20, 5 of 12 runs late), and until then the coordinator decided
-    # without it (student_missing or _stale: the teacher acts, as it must). So the probe counts
-    # from its first student action and the coordinator from its first student decision; both must come
-    # within 2.5 s, and from then on the coordinator never found one missing, late, held or outside A
+    # Every error is answered, stamped with its tick, from the first tick on: the graph was matched
+    # before the sim ran. The probe may still lose a sample on a loaded machine (at most 2); the hard
+    # check is the coordinator's: it never found the student's action missing, late, held or outside A
     # (a student that skips one tick fails here: student_held).
-    assert actions and min(actions) <= 2.5, f"no student action at the probe by 2.5 s (first: {min(actions, default=None)})"
-    unseen = [t for t in ticks if t >= min(actions) and t not in actions]
+    assert actions and min(actions) == 0.0, f"the probe's first student action is at {min(actions, default=None)} s"
+    unseen = [t for t in ticks if t not in actions]
     assert len(unseen) <= 2, f"{len(unseen)} ticks without a student action at the probe: {unseen[:10]}"
     a = np.array([actions[t] for t in ticks if t in actions])
     assert np.all(np.abs(a[:, :3]) <= 10.0) and np.all(np.abs(a[:, 3:]) <= 20.0)
-    up = min((seconds_of(m.header.stamp) for m in statuses if m.reason == "student"), default=None)
-    assert up is not None and up <= 2.5, f"the coordinator decided on no student action by 2.5 s (first: {up})"
-    late = [m for m in statuses if up <= seconds_of(m.header.stamp) <= 6.0]
-    reasons = Counter(m.reason for m in late)
+    decisions = [m for m in statuses if seconds_of(m.header.stamp) <= 6.0]
+    assert seconds_of(decisions[0].header.stamp) == 0.0, "the probe missed the coordinator's first decision"
+    reasons = Counter(m.reason for m in decisions)
     # The coordinator never had to replace this student's action (late, missing, out of A) ...
     assert not set(reasons) & {*BAD_STUDENT_REASONS, "student_held"}, reasons   # held: one tick missing
-    assert late[-1].rejected_student_actions == late[0].rejected_student_actions
+    assert decisions[-1].rejected_student_actions == decisions[0].rejected_student_actions
     # ... so outside teacher windows it is the student that acts. The start (the stand pose
     # dropping to the trot, one foot in contact) is a transient the teacher may catch: a window
     # of tau = 43 ticks, perhaps a re-patch, is allowed; most of the 5 s the student is in charge.
     windows = {R_WINDOW, R_REPATCH, R_HANDBACK, R_EARLY, *TRIGGER_REASONS}
-    assert all(m.mode == "student" for m in late if m.reason not in windows), reasons
-    assert np.mean([m.mode == "student" for m in late]) > 0.5, reasons
+    assert all(m.mode == "student" for m in decisions if m.reason not in windows), reasons
+    assert np.mean([m.mode == "student" for m in decisions]) > 0.5, reasons
     heights = np.array([errors[t][0] for t in ticks])
     assert heights.min() > 0.2, "no fall"

@@ -8,7 +8,8 @@
 3. Arms the robot (`/locomotion/arm`), then runs until ``duration_s`` of sim time, the course is
    done (`/nav/status`), or Ctrl-C / SIGTERM.
    With ``start: paused`` (lockstep) the sim bridge starts paused instead: the launcher waits until
-   every health topic has a publisher, lets discovery settle, and resumes the sim with the leg
+   every health topic has a publisher and every node's readers and writers have matched their peers
+   (``~/matched``), and resumes the sim with the leg
    controller armed from tick 0; the health check then runs on the walking graph. Nothing then
    depends on when the nodes came up: with no node deciding on the wall clock (the teacher's inline
    worker without budgets, a frozen student) the same seed gives the same run, tick for tick, as
@@ -213,10 +214,14 @@ class Launch:
             self.say(f"  {t:<28} {got:7.1f} Hz of sim time (expected {want:g})  {state}")
         return False
 
-    def resume_when_ready(self, mon: Monitor, settle_s: float = 1.0) -> bool:
-        """``start: paused``: wait (up to the health timeout) until every health topic has a publisher,
-        ``settle_s`` more wall seconds for the nodes to match each other, then resume the sim."""
+    def resume_when_ready(self, mon: Monitor) -> bool:
+        """``start: paused``: wait (up to the health timeout) until every health topic has a publisher
+        and every node's readers and writers have matched their peers (:mod:`rtl_common.graph_match`),
+        then resume the sim. Endpoints still unmatched at the timeout are named, and the sim is resumed
+        anyway: the coordinator replaces what does not arrive."""
         from std_srvs.srv import SetBool
+
+        from rtl_common.graph_match import MatchWatcher
 
         h = self.profile.health
         deadline = time.monotonic() + h.timeout_s
@@ -235,7 +240,13 @@ class Launch:
         else:
             self.say(f"graph not up after {h.timeout_s:g} s (sim paused): no publisher of " + ", ".join(missing))
             return False
-        mon.spin(settle_s)
+        nodes = len(self.procs) + (1 if self.recorder is not None else 0)
+        t0 = time.monotonic()
+        unmatched = MatchWatcher(mon.node, mon.spin).wait(nodes, max(1.0, deadline - time.monotonic()))
+        if unmatched:
+            self.say(f"not every endpoint matched after {time.monotonic() - t0:.1f} s: " + "; ".join(unmatched[:8]))
+        else:
+            self.say(f"every node matched its topics' peers ({time.monotonic() - t0:.1f} s)")
         t_paused = mon.sim_time                  # 0 unless the bridge ran before (it publishes no clock paused)
         res = mon.call(SetBool, "/sim/pause", SetBool.Request(data=False))
         if res is None or not res.success:

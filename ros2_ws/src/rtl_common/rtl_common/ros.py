@@ -12,6 +12,8 @@ SIGNAL_POLL_S = 0.25   # wall s: the longest an idle node takes to notice SIGTER
 def run_node(make_node: Callable[[], Any], args: Sequence[str] | None = None) -> int:
     """Confine DDS, init rclpy, spin the node from ``make_node`` until shutdown; return exit code.
 
+    The node also answers ``~/matched`` (:mod:`rtl_common.graph_match`).
+
     Ctrl-C and SIGTERM end the spin cleanly (exit 0, also when a callback running at that moment fails
     because the context is gone); the node's ``close()`` is called if present.
     """
@@ -26,6 +28,9 @@ def run_node(make_node: Callable[[], Any], args: Sequence[str] | None = None) ->
     signal.signal(signal.SIGTERM, lambda *_: rclpy.try_shutdown())
     try:
         node = make_node()
+        from rtl_common.graph_match import serve_matched
+
+        serve_matched(node)       # ~/matched: what resumes a paused sim asks first
         executor = _executor()
         executor.add_node(node)
         # spin_once with a timeout, not spin(): a Python signal handler only runs between bytecodes, so an
