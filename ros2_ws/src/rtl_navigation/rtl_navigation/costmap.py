@@ -11,6 +11,13 @@ already inflated by the robot's half width):
   ``d_obs`` the distance to the nearest occupied cell (``cv2.distanceTransform``).
 - occupied and unreachable cells get ``max(D) + obstacle_cost`` (finite, so the planner can still
   rank candidates that graze them, but any of them loses to a clear one).
+- band: given the robot's position and how far the planner reads along a path (``near``), the front
+  is marched only to the robot's distance + that reach + 2 ``band_margin`` (:attr:`CostMapResult.band`);
+  cells farther out are unreachable for this map. Fast Marching accepts cells in increasing distance,
+  so every cell inside the band has the value of a march over the whole grid, to the bit; ``max(D)``
+  is then the band's. On the wild course this marched 27 % of the cells and saved 60 % of the
+  marching time (session 21). The navigator rebuilds a band map when the robot's distance + reach
+  comes within ``band_margin`` of its edge.
 
 Unknown cells (``unknown_mode``): ``optimistic`` = free; ``pessimistic`` = traversable at
 ``unknown_speed`` (relative), i.e. ``1 / unknown_speed`` times the cost per metre; with
@@ -39,6 +46,25 @@ from rtl_navigation.bev_map import OCCUPIED, UNKNOWN, OccupancyGridData
 from rtl_navigation.nav_config import CostMapConfig
 
 
+def distance_near(distance: np.ndarray, origin: tuple[float, float], resolution: float, x: float, y: float,
+                  snap_radius: float) -> float:
+    """``distance`` at the cell of (x, y) (m, odom) if finite, else its smallest finite value within
+    ``snap_radius`` (m) of that cell; inf if none."""
+    r = int(math.floor((float(y) - origin[1]) / resolution))
+    c = int(math.floor((float(x) - origin[0]) / resolution))
+    ny, nx = distance.shape
+    if 0 <= r < ny and 0 <= c < nx and math.isfinite(distance[r, c]):
+        return float(distance[r, c])
+    k = int(math.ceil(snap_radius / resolution))
+    r0, r1, c0, c1 = max(r - k, 0), min(r + k + 1, ny), max(c - k, 0), min(c + k + 1, nx)
+    if r0 >= r1 or c0 >= c1:
+        return math.inf
+    win = distance[r0:r1, c0:c1]
+    rr, cc = np.mgrid[r0:r1, c0:c1]
+    vals = np.where(((rr - r) ** 2 + (cc - c) ** 2 <= k * k) & np.isfinite(win), win, np.inf)
+    return float(vals.min()) if vals.size else math.inf
+
+
 @dataclass
 class CostMapResult:
     """A cost map (``cost`` float32 (ny, nx)) and what the planner needs to read it."""
@@ -54,6 +80,7 @@ class CostMapResult:
     reason: str
     high_cost: float              # the value given to blocked / unreachable cells
     stamp: float = 0.0
+    band: float = math.inf        # distances were marched up to this (m-equivalent); inf beyond it
 
     @property
     def goal_reachable_somewhere(self) -> bool:
@@ -85,26 +112,16 @@ class CostMapResult:
     def reachable_from(self, x: float, y: float, snap_radius: float) -> tuple[bool, float]:
         """(reachable, distance to the goal m) from the robot at (x, y): its own cell, or when
         that is blocked / unreached the best cell within ``snap_radius``."""
-        row, col = self.cell_of(x, y)
-        ny, nx = self.distance.shape
-        r, c = int(row), int(col)
-        if 0 <= r < ny and 0 <= c < nx and math.isfinite(self.distance[r, c]):
-            return True, float(self.distance[r, c])
-        k = int(math.ceil(snap_radius / self.resolution))
-        r0, r1, c0, c1 = max(r - k, 0), min(r + k + 1, ny), max(c - k, 0), min(c + k + 1, nx)
-        if r0 >= r1 or c0 >= c1:
-            return False, math.inf
-        win = self.distance[r0:r1, c0:c1]
-        rr, cc = np.mgrid[r0:r1, c0:c1]
-        near = (rr - r) ** 2 + (cc - c) ** 2 <= k * k
-        vals = np.where(near & np.isfinite(win), win, np.inf)
-        best = float(vals.min()) if vals.size else math.inf
+        best = distance_near(self.distance, self.origin, self.resolution, x, y, snap_radius)
         return math.isfinite(best), best
 
     def to_occupancy_grid(self) -> OccupancyGridData:
-        """For ``/nav/costmap``: 0..99 scaled cost of reachable cells, 100 blocked/unreachable."""
+        """For ``/nav/costmap``: 0..99 scaled cost of reachable cells, 100 blocked/unreachable; of a map
+        marched only to its :attr:`band`, the cells it did not reach are -1 (beyond it, or unreachable)."""
         finite = np.isfinite(self.distance) & ~self.blocked
         data = np.full(self.cost.shape, 100, dtype=np.int8)
+        if math.isfinite(self.band):
+            data[~finite & ~self.blocked] = -1
         if finite.any():
             vals = self.cost[finite]
             lo, hi = float(vals.min()), float(vals.max())
@@ -130,7 +147,11 @@ class CostMapBuilder:
         slowed = pessimistic and 0.0 < c.unknown_speed < 1.0
         return blocked, (unknown if slowed else None)
 
-    def build(self, grid: OccupancyGridData, goal_xy: tuple[float, float]) -> CostMapResult:
+    def build(self, grid: OccupancyGridData, goal_xy: tuple[float, float],
+              near: tuple[float, float, float] | None = None) -> CostMapResult:
+        """The cost map of ``grid`` to ``goal_xy`` (m, odom). With ``near = (x, y, reach_m)`` (the robot
+        and how far along a path the planner reads the map, m) distances are marched only as far as the
+        planner can read them from there (:attr:`CostMapResult.band`); without it, over the whole grid."""
         c = self.cfg
         res = float(grid.resolution)
         blocked, unknown = self.inputs(grid)
@@ -169,23 +190,21 @@ class CostMapBuilder:
                 reason = (f"goal ({gx:.2f}, {gy:.2f}) inside an obstacle with no free cell within "
                           f"{c.goal_snap_radius} m: unreachable")
 
+        band = math.inf
         if goal_ok:
             xs = grid.origin[0] + (np.arange(nx) + 0.5) * res
             ys = grid.origin[1] + (np.arange(ny) + 0.5) * res
             phi = np.hypot(xs[None, :] - gx, ys[:, None] - gy) - max(c.goal_radius, 0.75 * res)
             phi = np.ma.MaskedArray(phi, blocked)
+            slowed = unknown is not None and bool((unknown & ~blocked).any())
+            speed = np.where(unknown, c.unknown_speed, 1.0) if slowed else None
             try:
-                if unknown is not None and (unknown & ~blocked).any():
-                    speed = np.where(unknown, c.unknown_speed, 1.0)
-                    dist = skfmm.travel_time(phi, speed, dx=res)
-                else:
-                    dist = skfmm.distance(phi, dx=res)
-                distance = np.ma.filled(np.ma.maximum(dist, 0.0).astype(np.float64), np.inf)
+                distance, band = self._march_near(phi, speed, res, (gx, gy), grid, near)
                 distance[blocked] = np.inf
             except ValueError as err:   # no front to march from (e.g. the goal cell walled in)
                 status = "goal_in_obstacle"
                 reason = f"goal ({gx:.2f}, {gy:.2f}): fast marching failed ({err}): unreachable"
-                distance = np.full((ny, nx), np.inf)
+                distance, band = np.full((ny, nx), np.inf), math.inf
         else:
             distance = np.full((ny, nx), np.inf)
 
@@ -195,4 +214,53 @@ class CostMapBuilder:
         prox = c.proximity_weight * np.clip(1.0 - d_obs / c.proximity_radius, 0.0, None) ** 2
         cost = np.where(finite, distance + prox, high).astype(np.float32)
         return CostMapResult(cost, distance, blocked, res, tuple(grid.origin), (gx, gy), goal_req, status, reason,
-                             high, grid.stamp)
+                             high, grid.stamp, band)
+
+    @staticmethod
+    def _march(phi: np.ma.MaskedArray, speed: np.ndarray | None, res: float, band: float) -> np.ndarray:
+        """Fast Marching from ``phi``'s zero level: distances (or travel times through ``speed``) up to
+        ``band`` (inf: the whole grid), inf where not reached."""
+        narrow = 0.0 if math.isinf(band) else band
+        dist = (skfmm.travel_time(phi, speed, dx=res, narrow=narrow) if speed is not None
+                else skfmm.distance(phi, dx=res, narrow=narrow))
+        return np.ma.filled(np.ma.maximum(dist, 0.0).astype(np.float64), np.inf)
+
+    def reach(self, reach_m: float) -> float:
+        """``reach_m`` of travel (m) in the cost map's unit: through slowed unknown cells a metre costs more."""
+        c = self.cfg
+        slowest = c.unknown_speed if c.unknown_mode == "pessimistic" and 0.0 < c.unknown_speed < 1.0 else 1.0
+        return reach_m / slowest
+
+    def covers(self, cm: CostMapResult, near: tuple[float, float, float] | None) -> bool:
+        """Whether ``cm`` holds every distance the planner reads within ``near = (x, y, reach_m)``: the
+        robot's distance (its cell or within ``robot_snap_radius``) plus the reach lies ``band_margin``
+        inside the marched band (always, for a map marched over the whole grid)."""
+        if math.isinf(cm.band):
+            return True
+        if near is None:
+            return False
+        d = distance_near(cm.distance, cm.origin, cm.resolution, near[0], near[1], self.cfg.robot_snap_radius)
+        return d + self.reach(near[2]) + self.cfg.band_margin <= cm.band
+
+    def _march_near(self, phi: np.ma.MaskedArray, speed: np.ndarray | None, res: float, goal: tuple[float, float],
+                    grid: OccupancyGridData, near: tuple[float, float, float] | None) -> tuple[np.ndarray, float]:
+        """(distances, band): the whole grid without ``near`` (or with ``band_margin`` 0); else only up
+        to the band the planner reads from ``near = (x, y, reach_m)``: the robot's distance + the reach
+        + 2 ``band_margin``. Fast Marching accepts cells in increasing distance, so the cells inside
+        the band get the values of a march over the whole grid, to the bit. The first march guesses the
+        robot's distance as the straight line to the goal; when that was short, it marches again."""
+        c = self.cfg
+        if near is None or c.band_margin <= 0.0:
+            return self._march(phi, speed, res, math.inf), math.inf
+        x, y, reach_m = near
+        extra = self.reach(reach_m) + 2.0 * c.band_margin
+        band = math.hypot(x - goal[0], y - goal[1]) + extra
+        for _ in range(2):
+            distance = self._march(phi, speed, res, band)
+            d = distance_near(distance, tuple(grid.origin), res, x, y, c.robot_snap_radius)
+            if not math.isfinite(d):
+                break                                   # not reached within the band: march everything
+            if d + extra - c.band_margin <= band:
+                return distance, band
+            band = d + extra
+        return self._march(phi, speed, res, math.inf), math.inf

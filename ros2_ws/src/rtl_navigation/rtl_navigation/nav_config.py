@@ -58,6 +58,8 @@ class CostMapConfig:
                                    doc="a goal inside an obstacle moves to the nearest free cell within this, m")
     robot_snap_radius: float = spec(0.5, ge=0.0, le=10.0,
                                     doc="a robot in an inflated obstacle is reachable if a reachable cell is this close, m")
+    band_margin: float = spec(1.0, ge=0.0, le=100.0,
+                              doc="march only to the robot's distance + the planner's reach + 2 x this, m (0: whole grid)")
 
 
 @dataclass

@@ -7,7 +7,8 @@ with the estimated pose. Every outcome carries a ``status`` and a one-line ``rea
 Decisions per step, in order:
 
 1. waypoints: advance if within reach; all reached -> ``done``: vx = 0, wz ramps to 0;
-2. cost map to the current waypoint (rebuilt only when the obstacles or the goal changed); goal in an
+2. cost map to the current waypoint, marched only as far as the planner reads it from the robot
+   (rebuilt when the obstacles or the goal changed, or the robot nears that band's edge); goal in an
    obstacle -> snapped (``goal_snapped``, logged) or ``unreachable``;
 3. robot not connected to the goal -> ``unreachable``: stop and report (or skip the waypoint
    after ``waypoints.skip_unreachable_after_s``, if set);
@@ -76,19 +77,24 @@ class Navigator:
         return limit > 0.0 and self.last_cloud is not None and stamp - self.last_cloud > limit + 1e-9
 
     def costmap_for(self, grid_fn: Callable[[], OccupancyGridData], goal: tuple[float, float],
-                    key: tuple) -> CostMapResult:
+                    key: tuple, near: tuple[float, float] | None = None) -> CostMapResult:
         """The cost map to ``goal``. ``key`` names the grid's version: an unchanged key reuses the
         last cost map at once; a new one reads ``grid_fn()`` and rebuilds (Fast Marching) only if
         what the build reads of it (:meth:`CostMapBuilder.inputs`: obstacles, and unknown cells when
         they are slowed down), its geometry or the goal changed. A new cloud that shows no new
-        obstacle (the usual case, once an area is mapped) costs a comparison, not a rebuild."""
-        if self._cache_key == key and self._costmap is not None:
+        obstacle (the usual case, once an area is mapped) costs a comparison, not a rebuild.
+        With the robot at ``near`` = (x, y) (m, odom) the map is marched only as far as the planner
+        reads it from there (:attr:`CostMapResult.band`), and rebuilt also when the robot gets near
+        that band's edge."""
+        reach = None if near is None else (float(near[0]), float(near[1]), self.planner.horizon)
+        covered = self._costmap is not None and self.builder.covers(self._costmap, reach)
+        if self._cache_key == key and covered:
             return self._costmap
         grid = grid_fn()
         blocked, unknown = self.builder.inputs(grid)
         inputs = ((float(grid.resolution), tuple(grid.origin), goal), blocked, unknown)
-        if self._costmap is None or not _same_inputs(self._cache_inputs, inputs):
-            self._costmap = self.builder.build(grid, goal)
+        if not covered or not _same_inputs(self._cache_inputs, inputs):
+            self._costmap = self.builder.build(grid, goal, reach)
             self._cache_inputs = inputs
             self.costmap_builds += 1
         elif self._costmap.stamp != grid.stamp:
@@ -114,10 +120,10 @@ class Navigator:
             plan = self.planner.stop(stamp, "blind", why, pose)
             return NavStep(plan, progress, self._costmap, "blind", why)
         if grid is None:
-            cm = self.costmap_for(self.map.occupancy, goal, ("own", self.map.updates, self.map.origin, goal))
+            cm = self.costmap_for(self.map.occupancy, goal, ("own", self.map.updates, self.map.origin, goal), (x, y))
         else:
             ext = grid
-            cm = self.costmap_for(lambda: ext, goal, ("ext", id(ext), ext.origin, goal))
+            cm = self.costmap_for(lambda: ext, goal, ("ext", id(ext), ext.origin, goal), (x, y))
         reachable, dist = cm.reachable_from(x, y, self.cfg.costmap.robot_snap_radius) \
             if cm.goal_reachable_somewhere else (False, float("inf"))
         if not reachable:

@@ -27,6 +27,7 @@ costmap:                      # Fast Marching cost map (costmap.py)
   goal_radius: 0.1            # m, fast marching starts on this circle around the goal
   goal_snap_radius: 0.5       # m, goal inside an obstacle -> nearest free cell within this, else unreachable
   robot_snap_radius: 0.5      # m, robot inside an inflated obstacle -> look this far for a reachable cell
+  band_margin: 1.0            # m, march only to the robot's distance + the planner's reach + 2x this (0: all)
 
 planner:                      # candidate splines (planner.py, REFERENCE.md §6)
   step_sizes: [0.3, 0.5, 0.7, 0.9, 1.1, 1.3, 1.5, 1.7, 1.9, 2.1]   # m, spline end distances
