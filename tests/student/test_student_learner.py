@@ -162,4 +162,4 @@ def test_bench_student_reports_the_numbers():
     r = bench_student(cfg, n_act=200, batch_sizes=(64,))
     for key in ("act_us_idle_p50", "act_us_idle_p99", "act_us_learning_p50", "act_us_learning_p99"):
         assert r[key] > 0.0
-    assert r["update_ms"]["64"] > 0.0 and r["updates_while_acting"] >= 0
+    assert r["update_ms"]["64"] > 0.0 and r["updates_while_acting"] > 0   # the "busy" numbers saw it learn

@@ -6,6 +6,9 @@
   Marching + proximity) and the 250-candidate plan, on the full-course map (the wild world's
   static obstacles rasterised, every cell known) at the default 5 cm over 17 m x 8 m;
   ``costmap_ms_p50`` and ``plan_ms_p50`` split it;
+- ``costmap_band_ms_p50`` / ``_p99``: the same cost maps marched only as far as the planner reads them
+  from the robot (as the navigator builds them), on the same states; ``band_cells`` the mean share of
+  cells marched, ``band_same_plans`` how many of the plans equal the whole grid's;
 - ``cloud_ms_mean`` / ``map_update_ms_mean`` / ``map_update_ms_p99``: per depth frame of the
   default camera along the first 3 m of the course: camera points -> world (transform, ROI, voxel)
   and the map update including the occupancy recomputation (erosion, inflation, int8 grid);
@@ -79,9 +82,9 @@ def bench_navigation(seed: int = 0, n_plans: int = 60, n_estimator: int = 500) -
     mask, origin = rasterise(world.static_obstacles, cfg.map.resolution, cfg.map.x_range, cfg.map.y_range)
     grid = grid_from_mask(mask, cfg.map.resolution, origin, cfg.map.inflation_radius)
     builder = CostMapBuilder(cfg.costmap)
-    planner = SplinePlanner(cfg.planner)
+    planner, twin = SplinePlanner(cfg.planner), SplinePlanner(cfg.planner)
     path = np.vstack([[0.0, 0.0], np.asarray(world.waypoints, dtype=float)])
-    t_cm, t_plan, t_both = [], [], []
+    t_cm, t_plan, t_both, t_band, band_cells, same = [], [], [], [], [], 0
     builder.build(grid, tuple(path[1]))          # warm-up
     for k in range(n_plans):
         seg = k % (len(path) - 1)
@@ -91,16 +94,26 @@ def bench_navigation(seed: int = 0, n_plans: int = 60, n_estimator: int = 500) -
         t0 = time.perf_counter()
         cm = builder.build(grid, tuple(path[seg + 1]))
         t1 = time.perf_counter()
-        planner.plan(cm, (p[0], p[1], yaw), 0.2 * k)
+        whole = planner.plan(cm, (p[0], p[1], yaw), 0.2 * k)
         t2 = time.perf_counter()
         t_cm.append(t1 - t0)
         t_plan.append(t2 - t1)
         t_both.append(t2 - t0)
+        t0 = time.perf_counter()
+        banded = builder.build(grid, tuple(path[seg + 1]), (p[0], p[1], planner.horizon))
+        t_band.append(time.perf_counter() - t0)
+        band_cells.append(float(np.isfinite(banded.distance).sum()) / max(float(np.isfinite(cm.distance).sum()), 1.0))
+        again = twin.plan(banded, (p[0], p[1], yaw), 0.2 * k)     # the same history as ``planner``
+        same += (again.best, again.cost, again.vx, again.wz) == (whole.best, whole.cost, whole.vx, whole.wz)
     out["grid_cells"] = int(grid.data.size)
     out["costmap_plan_ms_p50"] = _pct(t_both, 50)
     out["costmap_plan_ms_p99"] = _pct(t_both, 99)
     out["costmap_ms_p50"] = _pct(t_cm, 50)
     out["plan_ms_p50"] = _pct(t_plan, 50)
+    out["costmap_band_ms_p50"] = _pct(t_band, 50)
+    out["costmap_band_ms_p99"] = _pct(t_band, 99)
+    out["band_cells"] = float(np.mean(band_cells))
+    out["band_same_plans"] = f"{same} of {n_plans}"
 
     # -- estimator step ----------------------------------------------------------------------
     sim.reset()
@@ -135,6 +148,10 @@ def run(report: Callable[[str, str, str], None]) -> dict[str, Any]:
     report("nav: cost map + plan per re-plan p50 / p99",
            f"{r['costmap_plan_ms_p50']:.1f} / {r['costmap_plan_ms_p99']:.1f} ms",
            f"target <= 30 ms ({r['grid_cells']} cells; FMM {r['costmap_ms_p50']:.1f} + plan {r['plan_ms_p50']:.2f} ms)")
+    report("nav: cost map marched to the planner's band p50 / p99",
+           f"{r['costmap_band_ms_p50']:.1f} / {r['costmap_band_ms_p99']:.1f} ms",
+           f"{r['costmap_ms_p50'] / r['costmap_band_ms_p50']:.1f}x faster at p50 than the whole grid; "
+           f"{100 * r['band_cells']:.0f} % of its cells; the same plan in {r['band_same_plans']}")
     report("nav: map update per cloud mean / p99", f"{r['map_update_ms_mean']:.2f} / {r['map_update_ms_p99']:.2f} ms",
            f"cloud to world {r['cloud_ms_mean']:.2f} ms, {r['cloud_points']} points")
     report("sensing: estimator step (predict + correct)", f"{r['estimator_step_us']:.0f} us",

@@ -44,8 +44,12 @@ def _act_latency(act: Any, obs: np.ndarray, n: int, period_s: float) -> np.ndarr
 
 
 def bench_student(cfg: StudentConfig | None = None, n_act: int = 2000, act_period_s: float = 0.0,
-                  learn_s_max: float = 30.0, batch_sizes: tuple[int, ...] = (256, 1024)) -> dict[str, Any]:
-    """Inference p50/p99 (µs) idle vs while learning, and update ms per batch size (DDPG/TD3 as configured)."""
+                  learn_s_max: float = 30.0, batch_sizes: tuple[int, ...] = (256, 1024),
+                  busy_min_s: float = 1.0) -> dict[str, Any]:
+    """Inference p50/p99 (µs) idle vs while learning, and update ms per batch size (DDPG/TD3 as configured).
+
+    The busy measurement acts for at least ``n_act`` calls and ``busy_min_s`` wall seconds (on a fast
+    machine 2000 calls took 60 ms, less than the learner needed for one update)."""
     cfg = cfg or load_student_config()
     rng = np.random.default_rng(0)
     agent = Agent(cfg.agent)
@@ -63,8 +67,8 @@ def bench_student(cfg: StudentConfig | None = None, n_act: int = 2000, act_perio
         t0 = time.perf_counter()
         u0 = learner.stats()["updates"]
         busy = np.empty(0)
-        while time.perf_counter() - t0 < learn_s_max and busy.size < n_act:
-            busy = np.concatenate([busy, _act_latency(learner.act, obs, min(500, n_act - busy.size), act_period_s)])
+        while time.perf_counter() - t0 < learn_s_max and (busy.size < n_act or time.perf_counter() - t0 < busy_min_s):
+            busy = np.concatenate([busy, _act_latency(learner.act, obs, 500, act_period_s)])
         elapsed = time.perf_counter() - t0
         stats = learner.stats()
     learner.raise_if_failed()
