@@ -132,7 +132,7 @@ def _plots(out: Path, t: np.ndarray, v_world: np.ndarray, rpy: np.ndarray, heigh
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.legend(loc="upper left", fontsize=7)
-    ax.set_title("last cost map (Fast Marching + obstacle proximity)")
+    ax.set_title("last cost map (Fast Marching + obstacle proximity; blank: beyond the band the planner reads)")
     fig.tight_layout()
     fig.savefig(out / "costmap_path.png", dpi=110)
     plt.close(fig)

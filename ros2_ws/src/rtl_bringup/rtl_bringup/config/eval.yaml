@@ -3,7 +3,7 @@
 world: wild                 # world name or YAML path; learning and evaluation run on it
 pushes: false               # the world's push schedule (the paper's experiments have none; --pushes turns it on)
 methods: [rtl, teacher-only, drl, phy-drl, clf-drl]   # the order of the table and the plots
-episodes: 6                 # learning episodes per method (the small default: ~30 min on 2 cores, docs/results.md)
+episodes: 6                 # learning episodes per method (the small default: 4-30 min on 2 cores, docs/results.md)
 full_episodes: 4500         # --full: the paper's budget
 checkpoints: 3              # checkpoints at ceil(episodes * k / checkpoints), k = 1..checkpoints (full: 1500/3000/4500)
 learn_seed: 1000            # learning episode i runs on world seed learn_seed + i (the same for every method)
