@@ -30,7 +30,8 @@ def test_runtime_run_is_recorded_and_learned_from_offline(tmp_path: Path) -> Non
                                                      f"module: rtl_locomotion.student_node\n    params:\n"
                                                      f"      checkpoint: '{ckpt}'")
     (tmp_path / "p.yaml").write_text(profile)
-    run = _cli("launch", str(tmp_path / "p.yaml"), "--world", "flat", "--duration", "6",
+    # the running start (the profile starts paused): 4 s standing before arming give teacher transitions too
+    run = _cli("launch", str(tmp_path / "p.yaml"), "--world", "flat", "--duration", "6", "--start", "running",
                "--output-dir", str(tmp_path / "runs"))
     assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-2000:]
     bags = sorted(p for p in (tmp_path / "runs").iterdir() if p.is_dir())

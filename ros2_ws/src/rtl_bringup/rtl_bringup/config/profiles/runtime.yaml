@@ -7,7 +7,7 @@ mode: lockstep         # lockstep: the graph sets the pace (faster than real tim
 duration_s: 0          # sim seconds after arming; 0 = until Ctrl-C / SIGTERM or the course is done
 stop_when_done: true   # stop when /nav/status says all waypoints are reached
 arm: true              # arm the leg controller once the health check passes
-start: running         # paused (lockstep): the sim waits until the graph is up, armed from tick 0 (README: repeatable runs)
+start: paused          # paused (lockstep): the sim waits until the graph is up, armed from tick 0 (README: repeatable runs)
 record: true           # record every topic to MCAP under output_dir/<timestamp>/
 output_dir: runs
 
