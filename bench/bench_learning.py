@@ -1,12 +1,35 @@
-"""Teacher and student benchmarks: LMI patch solve vs. the paper reference's approach; student
-inference latency idle vs. while learning, and the update time."""
+"""Teacher and student benchmarks: LMI patch solve vs. the paper reference's approach; the patch age at
+first action with the robot's teacher (thread worker, solve budgets) against bad students on the wild
+course; student inference latency idle vs. while learning, and the update time."""
 from __future__ import annotations
+
+import io
+
+AGE_TARGET = 0.99   # issue 5: the gain is ready at the trigger tick (age 0) in >= 99 % of the triggers
+
+
+def patch_age_rows(report, seconds: float = 60.0) -> None:  # noqa: ANN001 - bench/run.py's report
+    """The stress runs of the DDS bad-student test (random and max_vx, seed 0, `wild` profile) in the fast
+    loop, with the teacher's thread worker: how old the gain was when each patch first acted."""
+    from rtl_bringup.teacher_stress import StressOptions, run
+
+    opts = StressOptions(students=["random", "max_vx"], seeds=[0], profile="wild", max_time_s=seconds, worker="thread")
+    res = run(opts, out=io.StringIO())
+    n = sum(r.first_actions for r in res)
+    age0 = sum(r.first_age0 for r in res)
+    cert = sum(r.first_certified for r in res)
+    cert0 = sum(r.first_certified_age0 for r in res)
+    share = age0 / n if n else float("nan")
+    report("teacher: patch age 0 at first action (thread worker)", f"{age0} of {n} patches ({100 * share:.1f} %)",
+           f"target >= {100 * AGE_TARGET:g} %: {'met' if share >= AGE_TARGET else 'MISSED'}; certified {cert}, "
+           f"{cert0} of them at age 0; random + max_vx, wild course, {seconds:g} s each")
 
 
 def run(report) -> None:
     from rtl_locomotion import bench_teacher
 
     bench_teacher.run(report)
+    patch_age_rows(report)
     from rtl_locomotion.student.bench_student import bench_student
 
     res = bench_student()

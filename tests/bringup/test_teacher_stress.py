@@ -83,3 +83,36 @@ def test_student_summaries_add_up_the_runs() -> None:
     assert student_summaries(rows) == [
         "max_vx: 1 of 2 up; 11 ticks outside S after a patch's first; largest roll 0.60 rad on average, 0.90 at most",
         "random: 1 of 2 up; 10 ticks outside S after a patch's first; largest roll 0.55 rad on average, 0.95 at most"]
+
+
+def test_first_actions_are_counted_with_their_age(capsys) -> None:  # noqa: ANN001
+    """Every patch's first action is counted, with how old its gain was. Inline (untimed, deterministic)
+    every trigger tick solves its own state to the end: on this run every first action is at age 0; the
+    thread worker (the robot's) reports the same counts, measured."""
+    from rtl_bringup.teacher_stress import first_action_summary, run
+
+    for worker in ("inline", "thread"):
+        opts = StressOptions(students=["max_vx"], seeds=[0], world="flat", max_time_s=4.0, profile="wild",
+                             worker=worker)
+        (r,) = run(opts)
+        text = capsys.readouterr().out
+        assert r.first_actions == r.patches > 0, r
+        assert r.first_certified_age0 <= min(r.first_age0, r.first_certified) <= r.first_actions
+        assert first_action_summary([r], worker) in text and f"({worker} worker)" in text
+        if worker == "inline":
+            assert r.first_age0 == r.first_actions, r
+
+
+def test_first_action_summary_adds_up_the_runs() -> None:
+    from rtl_bringup.teacher_stress import StressResult, first_action_summary
+
+    def run(n: int, age0: int, cert: int, cert0: int) -> StressResult:
+        return StressResult("random", 0, False, None, 60.0, "4/4", 0.9, 0.95, n, 0, 0.2, 0.2, 3.0, 10.0,
+                            first_actions=n, first_age0=age0, first_certified=cert, first_certified_age0=cert0)
+
+    assert first_action_summary([run(10, 9, 8, 8), run(30, 27, 20, 19)], "thread") == (
+        "patch age at first action (thread worker): 0 ticks in 36 of 40 patches (90.0 %); certified 28 (70.0 %), "
+        "of those 27 at age 0 (96.4 %)")
+    assert first_action_summary([], "inline") == "no patch acted (inline worker)"
+    with pytest.raises(ValueError, match="worker must be one of inline, thread"):
+        StressOptions(worker="process").validate()

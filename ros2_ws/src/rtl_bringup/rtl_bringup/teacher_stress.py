@@ -14,7 +14,15 @@ here is what the graph would do with the same seed, in lockstep.
 
     rtl teacher stress [--students random,max_vx] [--seeds 0,1] [--profile P] [--world W]
                        [--max-time S] [--pushes] [--set SECTION.KEY=VALUE ...] [--jobs J] [--json PATH]
-                       [--trace DIR]
+                       [--trace DIR] [--worker inline|thread]
+
+The last line says how old the gain was when each patch first acted (0 ticks: solved for the
+trigger tick itself; issue 5 asks for that in >= 99 % of the triggers), and how many first actions were
+certified. With the default ``inline`` worker (untimed, no solving ahead: a seed gives the same run)
+every trigger tick solves its own state to the end, so a first action is older only when that solve
+did not certify and an older verified gain ranked better at the state; ``--worker thread`` runs the
+robot's teacher (a background worker solving ahead, wall-clock solve budgets), whose timing that
+number is about. Its runs are not repeatable.
 
 ``--trace DIR`` writes every run's ticks to ``DIR/<student>-seed<N>.csv`` (``TRACE_COLUMNS``): who
 acted and why, the certificate, ``e``, the applied action and the true base height, to look at a
@@ -42,6 +50,7 @@ from rtl_locomotion.scripted_student import KINDS
 from rtl_locomotion.teacher_model import REGION_OUTSIDE
 
 STUDENTS = ("none",) + KINDS          # none: the teacher alone (no student publishes)
+WORKERS = ("inline", "thread")        # inline: untimed, deterministic; thread: solve budgets and solving ahead
 TRACE_COLUMNS = (("t", "source", "reason", "certified", "teacher_level")
                  + tuple(f"e_{n}" for n in ("h", "roll", "pitch", "yaw", "vx", "vy", "vz", "wx", "wy", "wz"))
                  + tuple(f"a_{n}" for n in ("vx", "vy", "vz", "wx", "wy", "wz")) + ("true_height",)
@@ -61,6 +70,7 @@ class StressOptions:
     teacher_overrides: dict[str, Any] = field(default_factory=dict)
     locomotion_overrides: dict[str, Any] = field(default_factory=dict)   # over locomotion.yaml
     trace_dir: str | None = None         # write each run's ticks here as CSV
+    worker: str = "inline"               # the teacher's worker: inline (deterministic) | thread (the robot's)
 
     def validate(self) -> None:
         bad = [s for s in self.students if s not in STUDENTS]
@@ -68,6 +78,8 @@ class StressOptions:
             raise ValueError(f"students must be some of {', '.join(STUDENTS)} (got {', '.join(bad) or 'none'})")
         if not self.seeds:
             raise ValueError("give at least one seed")
+        if self.worker not in WORKERS:
+            raise ValueError(f"worker must be one of {', '.join(WORKERS)} (got {self.worker})")
         if not (self.max_time_s > 0.0 and math.isfinite(self.max_time_s)):
             raise ValueError(f"max time must be a positive number of seconds (got {self.max_time_s})")
         # the configurations load here, so a bad profile or override is one line, before any run starts
@@ -100,6 +112,10 @@ class StressResult:
     wall_s: float
     limited_ticks: int = 0                # student ticks clipped to a reduced authority (student_authority)
     min_authority: float = 1.0            # the lowest authority the student was held to
+    first_actions: int = 0                # patches that acted (each patch's first action)
+    first_age0: int = 0                   # of those, with a gain solved for that very tick (age 0)
+    first_certified: int = 0              # of those, certified
+    first_certified_age0: int = 0         # certified and at age 0
 
     @property
     def passed(self) -> bool:
@@ -151,7 +167,7 @@ def stress_loop(student: str, seed: int, opts: StressOptions) -> Any:  # noqa: A
     return FastLoop(LoopOptions(world=opts.world, seed=seed, max_time_s=opts.max_time_s,
                                 teacher_profile=opts.profile, teacher_overrides=opts.teacher_overrides or None,
                                 locomotion_overrides=opts.locomotion_overrides or None, stop_when_done=False,
-                                sim_overrides={"pushes": opts.pushes}),
+                                sim_overrides={"pushes": opts.pushes}, worker_mode=opts.worker),
                     None if student == "none" else _Scripted(student, seed))
 
 
@@ -182,6 +198,7 @@ def stress_run(student: str, seed: int, opts: StressOptions) -> StressResult:
         w0 = time.perf_counter()
         res = loop.run_episode(keep_records=False, on_tick=on_tick)
         wall = time.perf_counter() - w0
+        firsts = list(loop.teacher.first_actions) if loop.teacher is not None else []
     finally:
         loop.close()
     if opts.trace_dir:
@@ -201,7 +218,9 @@ def stress_run(student: str, seed: int, opts: StressOptions) -> StressResult:
         patches=res.patches, outside_S_late=late[0], max_roll=round(float(peak[0]), 3),
         max_pitch=round(float(peak[1]), 3), max_rp_rate=round(float(peak[2]), 2), wall_s=round(wall, 1),
         limited_ticks=int(loop.coordinator.counters.get("student_limited", 0)) if loop.coordinator else 0,
-        min_authority=round(authority[0], 4))
+        min_authority=round(authority[0], 4), first_actions=len(firsts),
+        first_age0=sum(1 for age, _, _ in firsts if age == 0), first_certified=sum(1 for _, cert, _ in firsts if cert),
+        first_certified_age0=sum(1 for age, cert, _ in firsts if cert and age == 0))
 
 
 def format_row(r: StressResult) -> str:
@@ -250,7 +269,23 @@ def run(opts: StressOptions, jobs: int = 1, out=None) -> list[StressResult]:  # 
     late = sum(r.outside_S_late > 0 for r in results)
     print(f"{len(results) - falls} of {len(results)} runs stayed up; {late} left S after a patch's first tick",
           file=out, flush=True)
+    print(first_action_summary(results, opts.worker), file=out, flush=True)
     return results
+
+
+def first_action_summary(results: list[StressResult], worker: str) -> str:
+    """How old the gain was when each patch first acted, over the runs (issue 5: on time = age 0). A first
+    action that is not certified had no gain that certifies at that state; it is the best verified one by
+    rank, whatever its age."""
+    n = sum(r.first_actions for r in results)
+    if n == 0:
+        return f"no patch acted ({worker} worker)"
+    age0 = sum(r.first_age0 for r in results)
+    cert = sum(r.first_certified for r in results)
+    cert0 = sum(r.first_certified_age0 for r in results)
+    return (f"patch age at first action ({worker} worker): 0 ticks in {age0} of {n} patches ({100 * age0 / n:.1f} %); "
+            f"certified {cert} ({100 * cert / n:.1f} %), of those {cert0} at age 0"
+            + (f" ({100 * cert0 / cert:.1f} %)" if cert else ""))
 
 
 def student_summaries(results: list[StressResult]) -> list[str]:
@@ -282,13 +317,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--jobs", type=int, default=1, help="runs in parallel processes")
     ap.add_argument("--json", default=None, help="write the results here as JSON")
     ap.add_argument("--trace", default=None, metavar="DIR", help="write each run's ticks to DIR/<student>-seed<N>.csv")
+    ap.add_argument("--worker", default="inline", choices=WORKERS,
+                    help="the teacher's worker: inline (default: untimed, a seed gives the same run) or thread "
+                         "(the robot's: wall-clock solve budgets and solving ahead, for the patch age at first action)")
     a = ap.parse_args(argv)
     try:
         opts = StressOptions(students=[s.strip() for s in a.students.split(",") if s.strip()],
                              seeds=[int(x) for x in a.seeds.split(",") if x.strip()], profile=a.profile,
                              world=a.world, max_time_s=a.max_time, pushes=a.pushes,
                              teacher_overrides=dotted_overrides(a.set),
-                             locomotion_overrides=dotted_overrides(a.walk_set, "--walk-set"), trace_dir=a.trace)
+                             locomotion_overrides=dotted_overrides(a.walk_set, "--walk-set"), trace_dir=a.trace,
+                             worker=a.worker)
         opts.validate()
         if a.jobs < 1:
             raise ValueError(f"--jobs must be >= 1 (got {a.jobs})")
