@@ -117,10 +117,12 @@ def test_paused_start_waits_for_the_graph_then_runs_from_tick_0() -> None:
     proc = _launch("stand", "--no-record", "--duration", "2", "--start", "paused")
     rest = _finish(proc, timeout=120.0)
     assert proc.returncode == 0, rest[-3000:]
-    assert "every health topic has a publisher: sim resumed at sim time 0.00 s" in rest, rest[-3000:]
-    # and only once every node had matched its topics' peers (the stand graph's nodes all answer)
-    assert "every node matched its topics' peers" in rest, rest[-3000:]
-    assert rest.index("every node matched") < rest.index("sim resumed")
+    # publishers first, then every node matched its topics' peers (the stand graph's nodes all answer),
+    # and only then the sim runs
+    steps = ("every health topic has a publisher (sim paused)", "every node matched its topics' peers",
+             "sim resumed at sim time 0.00 s")
+    assert all(step in rest for step in steps), rest[-3000:]
+    assert [rest.index(step) for step in steps] == sorted(rest.index(step) for step in steps)
     assert "health check passed" in rest and "ran 2 s of sim time: stopping" in rest
 
 

@@ -56,7 +56,8 @@ class LaunchProfile:
     start: str = spec("running", choices=("running", "paused"),
                       doc="running: the sim runs from its start, arming once the health check passes (on a "
                           "tick that depends on wall-clock timing); paused (lockstep only): the sim waits until "
-                          "every health topic has a publisher and the leg controller is armed from tick 0: the run "
+                          "every health topic has a publisher and every node matched its peers, and the leg controller "
+                          "is armed from tick 0: the run "
                           "is repeatable if no node decides on the wall clock (inline teacher, frozen student)")
     record: bool = spec(True, doc="start the recorder node (every topic to MCAP in output_dir)")
     output_dir: str = spec("runs", doc="bags go to <output_dir>/<timestamp>/")

@@ -240,6 +240,7 @@ class Launch:
         else:
             self.say(f"graph not up after {h.timeout_s:g} s (sim paused): no publisher of " + ", ".join(missing))
             return False
+        self.say("every health topic has a publisher (sim paused)")
         nodes = len(self.procs) + (1 if self.recorder is not None else 0)
         t0 = time.monotonic()
         unmatched = MatchWatcher(mon.node, mon.spin).wait(nodes, max(1.0, deadline - time.monotonic()))
@@ -252,7 +253,7 @@ class Launch:
         if res is None or not res.success:
             self.say("could not resume the sim (/sim/pause)")
             return False
-        self.say(f"every health topic has a publisher: sim resumed at sim time {t_paused:.2f} s"
+        self.say(f"sim resumed at sim time {t_paused:.2f} s"
                  + (", the leg controller armed from tick 0" if self.profile.arm else ""))
         return True
 
