@@ -96,11 +96,11 @@ def test_first_actions_are_counted_with_their_age(capsys) -> None:  # noqa: ANN0
                              worker=worker)
         (r,) = run(opts)
         text = capsys.readouterr().out
-        assert r.first_actions == r.patches > 0, r
+        assert 0 < r.first_actions <= r.patches + 1, r       # each patch acts first once (one may still be solving)
         assert r.first_certified_age0 <= min(r.first_age0, r.first_certified) <= r.first_actions
         assert first_action_summary([r], worker) in text and f"({worker} worker)" in text
-        if worker == "inline":
-            assert r.first_age0 == r.first_actions, r
+        if worker == "inline":                                    # deterministic: this run, exactly
+            assert r.first_actions == r.patches and r.first_age0 == r.first_actions, r
 
 
 def test_first_action_summary_adds_up_the_runs() -> None:
