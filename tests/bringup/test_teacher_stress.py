@@ -65,7 +65,9 @@ def test_leaving_S_after_a_patch_start_fails_the_run() -> None:
                                        (["--walk-set", "gait.duty=2"], "locomotion.yaml with its overrides: gait.duty"),
                                        (["--set", "sets.bogus=1"], "teacher.yaml with its overrides: sets.bogus"),
                                        (["--world", "moon"], "moon: <world>: no world of that name"),
-                                       (["--profile", "strict"], "strict: <profile>: no teacher profile")])
+                                       (["--profile", "strict"], "strict: <profile>: no teacher profile"),
+                                       (["--seeds", "0-x"], "--seeds wants integers or ranges"),
+                                       (["--seeds", "5-3"], "runs backwards")])
 def test_bad_usage_is_refused_with_a_reason(args, msg, capsys) -> None:  # noqa: ANN001
     assert rtl(["teacher", "stress", *args]) == 2
     assert msg in capsys.readouterr().err
@@ -116,3 +118,9 @@ def test_first_action_summary_adds_up_the_runs() -> None:
     assert first_action_summary([], "inline") == "no patch acted (inline worker)"
     with pytest.raises(ValueError, match="worker must be one of inline, thread"):
         StressOptions(worker="process").validate()
+
+
+def test_seeds_take_ranges() -> None:
+    from rtl_bringup.teacher_stress import parse_seeds
+
+    assert parse_seeds("0,3,5-7") == [0, 3, 5, 6, 7] and parse_seeds("0-79") == list(range(80))

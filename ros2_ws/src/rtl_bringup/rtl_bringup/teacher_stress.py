@@ -301,10 +301,28 @@ def student_summaries(results: list[StressResult]) -> list[str]:
     return lines
 
 
+def parse_seeds(text: str) -> list[int]:
+    """``"0,3,5-7"`` -> ``[0, 3, 5, 6, 7]`` (ranges inclusive); a clear ValueError otherwise."""
+    seeds: list[int] = []
+    for part in (p.strip() for p in text.split(",")):
+        if not part:
+            continue
+        lo, sep, hi = part.partition("-")
+        try:
+            a, b = int(lo), int(hi) if sep else int(lo)
+        except ValueError:
+            raise ValueError(f"--seeds wants integers or ranges like 0-79, comma-separated (got {part!r})") from None
+        if b < a:
+            raise ValueError(f"--seeds: the range {part!r} runs backwards")
+        seeds.extend(range(a, b + 1))
+    return seeds
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="rtl teacher stress", description=__doc__.split("\n\n")[0])
     ap.add_argument("--students", default="random,max_vx", help=f"comma-separated, of: {', '.join(STUDENTS)}")
-    ap.add_argument("--seeds", default="0,1", help="comma-separated world seeds (the student is seeded alike)")
+    ap.add_argument("--seeds", default="0,1",
+                    help="comma-separated world seeds or ranges, e.g. 0-79 (the student is seeded alike)")
     ap.add_argument("--profile", default=None, help="teacher profile name or YAML path (default: default)")
     ap.add_argument("--world", default="wild")
     ap.add_argument("--max-time", type=float, default=60.0, help="sim seconds per run")
@@ -323,7 +341,7 @@ def main(argv: list[str] | None = None) -> int:
     a = ap.parse_args(argv)
     try:
         opts = StressOptions(students=[s.strip() for s in a.students.split(",") if s.strip()],
-                             seeds=[int(x) for x in a.seeds.split(",") if x.strip()], profile=a.profile,
+                             seeds=parse_seeds(a.seeds), profile=a.profile,
                              world=a.world, max_time_s=a.max_time, pushes=a.pushes,
                              teacher_overrides=dotted_overrides(a.set),
                              locomotion_overrides=dotted_overrides(a.walk_set, "--walk-set"), trace_dir=a.trace,
