@@ -8,7 +8,8 @@
     rtl bag info|play BAG ...                        inspect and replay MCAP bags (like ros2 bag)
     rtl teacher coverage [PROFILE ...]               certified fraction of S \\ L per teacher profile
     rtl teacher stress [--students K,...] [--seeds S,...] [--profile P] [--max-time S] [--set K=V ...]
-                       [--walk-set K=V ...] [--trace DIR]  the teacher against bad students in the fast loop
+                       [--walk-set K=V ...] [--trace DIR] [--worker inline|thread]
+                                                    the teacher against bad students in the fast loop
     rtl teacher mismatch TRACE_DIR                   the walking robot against the teacher's model (from stress traces)
     rtl teacher compare A.json B.json                two stress sweeps run by run (falls, ticks outside S, sign tests)
     rtl train [--world W] [--episodes N] [--from CKPT] [--out CKPT] [--set K=V ...] [--eval]
