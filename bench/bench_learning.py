@@ -11,14 +11,10 @@ AGE_TARGET = 0.99   # issue 5: the gain is ready at the trigger tick (age 0) in 
 def patch_age_rows(report, seconds: float = 60.0) -> None:  # noqa: ANN001 - bench/run.py's report
     """The stress runs of the DDS bad-student test (random and max_vx, seed 0, `wild` profile) in the fast
     loop, with the teacher's thread worker: how old the gain was when each patch first acted."""
-    from rtl_bringup.teacher_stress import StressOptions, run
+    from rtl_bringup.teacher_stress import StressOptions, first_action_counts, run
 
     opts = StressOptions(students=["random", "max_vx"], seeds=[0], profile="wild", max_time_s=seconds, worker="thread")
-    res = run(opts, out=io.StringIO())
-    n = sum(r.first_actions for r in res)
-    age0 = sum(r.first_age0 for r in res)
-    cert = sum(r.first_certified for r in res)
-    cert0 = sum(r.first_certified_age0 for r in res)
+    n, age0, cert, cert0 = first_action_counts(run(opts, out=io.StringIO()))
     share = age0 / n if n else float("nan")
     report("teacher: patch age 0 at first action (thread worker)", f"{age0} of {n} patches ({100 * share:.1f} %)",
            f"target >= {100 * AGE_TARGET:g} %: {'met' if share >= AGE_TARGET else 'MISSED'}; certified {cert}, "

@@ -273,16 +273,19 @@ def run(opts: StressOptions, jobs: int = 1, out=None) -> list[StressResult]:  # 
     return results
 
 
+def first_action_counts(results: list[StressResult]) -> tuple[int, int, int, int]:
+    """(patches that acted, at age 0, certified, certified at age 0), summed over the runs."""
+    return (sum(r.first_actions for r in results), sum(r.first_age0 for r in results),
+            sum(r.first_certified for r in results), sum(r.first_certified_age0 for r in results))
+
+
 def first_action_summary(results: list[StressResult], worker: str) -> str:
     """How old the gain was when each patch first acted, over the runs (issue 5: on time = age 0). A first
     action that is not certified had no gain that certifies at that state; it is the best verified one by
     rank, whatever its age."""
-    n = sum(r.first_actions for r in results)
+    n, age0, cert, cert0 = first_action_counts(results)
     if n == 0:
         return f"no patch acted ({worker} worker)"
-    age0 = sum(r.first_age0 for r in results)
-    cert = sum(r.first_certified for r in results)
-    cert0 = sum(r.first_certified_age0 for r in results)
     return (f"patch age at first action ({worker} worker): 0 ticks in {age0} of {n} patches ({100 * age0 / n:.1f} %); "
             f"certified {cert} ({100 * cert / n:.1f} %), of those {cert0} at age 0"
             + (f" ({100 * cert0 / cert:.1f} %)" if cert else ""))

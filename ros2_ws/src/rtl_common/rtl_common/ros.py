@@ -4,6 +4,7 @@ from __future__ import annotations
 from typing import Any, Callable, Sequence
 
 from rtl_common.dds import confine
+from rtl_common.graph_match import serve_matched
 
 
 SIGNAL_POLL_S = 0.25   # wall s: the longest an idle node takes to notice SIGTERM
@@ -28,8 +29,6 @@ def run_node(make_node: Callable[[], Any], args: Sequence[str] | None = None) ->
     signal.signal(signal.SIGTERM, lambda *_: rclpy.try_shutdown())
     try:
         node = make_node()
-        from rtl_common.graph_match import serve_matched
-
         serve_matched(node)       # ~/matched: what resumes a paused sim asks first
         executor = _executor()
         executor.add_node(node)

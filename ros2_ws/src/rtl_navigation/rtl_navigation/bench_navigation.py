@@ -147,7 +147,8 @@ def run(report: Callable[[str, str, str], None]) -> dict[str, Any]:
     r = bench_navigation()
     report("nav: cost map + plan per re-plan p50 / p99",
            f"{r['costmap_plan_ms_p50']:.1f} / {r['costmap_plan_ms_p99']:.1f} ms",
-           f"target <= 30 ms ({r['grid_cells']} cells; cost map {r['costmap_ms_p50']:.1f} (Fast Marching + proximity) + plan {r['plan_ms_p50']:.2f} ms)")
+           f"target <= 30 ms ({r['grid_cells']} cells; cost map {r['costmap_ms_p50']:.1f} (Fast Marching + proximity)"
+           f" + plan {r['plan_ms_p50']:.2f} ms)")
     report("nav: cost map marched to the planner's band p50 / p99",
            f"{r['costmap_band_ms_p50']:.1f} / {r['costmap_band_ms_p99']:.1f} ms",
            f"{r['costmap_ms_p50'] / r['costmap_band_ms_p50']:.1f}x faster at p50 than the whole grid; "

@@ -144,8 +144,12 @@ class CostMapBuilder:
         unknown = data == UNKNOWN
         pessimistic = c.unknown_mode == "pessimistic"
         blocked = (data >= OCCUPIED) | (unknown & pessimistic & (c.unknown_speed <= 0.0))
-        slowed = pessimistic and 0.0 < c.unknown_speed < 1.0
-        return blocked, (unknown if slowed else None)
+        return blocked, (unknown if self._slows_unknown() else None)
+
+    def _slows_unknown(self) -> bool:
+        """Unknown cells are traversable but slowed down (``pessimistic`` with 0 < ``unknown_speed`` < 1)."""
+        c = self.cfg
+        return c.unknown_mode == "pessimistic" and 0.0 < c.unknown_speed < 1.0
 
     def build(self, grid: OccupancyGridData, goal_xy: tuple[float, float],
               near: tuple[float, float, float] | None = None) -> CostMapResult:
@@ -199,7 +203,7 @@ class CostMapBuilder:
             slowed = unknown is not None and bool((unknown & ~blocked).any())
             speed = np.where(unknown, c.unknown_speed, 1.0) if slowed else None
             try:
-                distance, band = self._march_near(phi, speed, res, (gx, gy), grid, near)
+                distance, band = self._march_near(phi, speed, res, (gx, gy), tuple(grid.origin), near)
                 distance[blocked] = np.inf
             except ValueError as err:   # no front to march from (e.g. the goal cell walled in)
                 status = "goal_in_obstacle"
@@ -227,9 +231,7 @@ class CostMapBuilder:
 
     def reach(self, reach_m: float) -> float:
         """``reach_m`` of travel (m) in the cost map's unit: through slowed unknown cells a metre costs more."""
-        c = self.cfg
-        slowest = c.unknown_speed if c.unknown_mode == "pessimistic" and 0.0 < c.unknown_speed < 1.0 else 1.0
-        return reach_m / slowest
+        return reach_m / (self.cfg.unknown_speed if self._slows_unknown() else 1.0)
 
     def covers(self, cm: CostMapResult, near: tuple[float, float, float] | None) -> bool:
         """Whether ``cm`` holds every distance the planner reads within ``near = (x, y, reach_m)``: the
@@ -243,7 +245,7 @@ class CostMapBuilder:
         return d + self.reach(near[2]) + self.cfg.band_margin <= cm.band
 
     def _march_near(self, phi: np.ma.MaskedArray, speed: np.ndarray | None, res: float, goal: tuple[float, float],
-                    grid: OccupancyGridData, near: tuple[float, float, float] | None) -> tuple[np.ndarray, float]:
+                    origin: tuple[float, float], near: tuple[float, float, float] | None) -> tuple[np.ndarray, float]:
         """(distances, band): the whole grid without ``near`` (or with ``band_margin`` 0); else only up
         to the band the planner reads from ``near = (x, y, reach_m)``: the robot's distance + the reach
         + 2 ``band_margin``. Fast Marching accepts cells in increasing distance, so the cells inside
@@ -257,7 +259,7 @@ class CostMapBuilder:
         band = math.hypot(x - goal[0], y - goal[1]) + extra
         for _ in range(2):
             distance = self._march(phi, speed, res, band)
-            d = distance_near(distance, tuple(grid.origin), res, x, y, c.robot_snap_radius)
+            d = distance_near(distance, origin, res, x, y, c.robot_snap_radius)
             if not math.isfinite(d):
                 break                                   # not reached within the band: march everything
             if d + extra - c.band_margin <= band:
