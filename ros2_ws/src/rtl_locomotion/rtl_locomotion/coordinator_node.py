@@ -5,7 +5,8 @@ Gathers by stamp `/state/error` and `/locomotion/teacher/patch` (required), and 
 1 s in lockstep, parameter ``mode`` — while the student is live, i.e. answered one of the last two
 ticks, or has not answered yet and the run is in its first two ticks; then decided without it, and
 at once when the next tick's error or patch comes first: every tick gets its decision. Missing, stale,
-non-finite or out-of-set student actions are replaced by the teacher's). Publishes `/locomotion/action` (AccelStamped, the applied action) and
+non-finite or out-of-set student actions are replaced by the teacher's). Publishes `/locomotion/action`
+(AccelStamped, the applied action) and
 `/locomotion/status` (rtl_interfaces/CoordinatorStatus: mode, reason, e, e'Pe, both candidates,
 patch age, certificate flag, counters). The state machine is :class:`Coordinator` (no ROS).
 
