@@ -77,7 +77,7 @@ def test_full_graph_health_arm_and_sigterm_stops_cleanly() -> None:
     assert proc.returncode == 0, rest[-3000:]
     assert "SIGTERM: stopping" in rest
     stopped = re.search(r"stopped: (.*)", rest).group(1)
-    assert stopped.startswith("leg_controller (0)"), "the leg controller stops first"
+    assert stopped.startswith("leg_controller (0)"), f"the leg controller stops first, cleanly:\n{rest[-3000:]}"
     assert all(_gone(pid) for pid in pids.values()), "no child left behind"
 
 
