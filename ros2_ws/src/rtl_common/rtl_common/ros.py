@@ -17,16 +17,23 @@ def run_node(make_node: Callable[[], Any], args: Sequence[str] | None = None) ->
 
     Ctrl-C and SIGTERM end the spin cleanly (exit 0, also when a callback running at that moment fails
     because the context is gone); the node's ``close()`` is called if present.
+
+    Both signals take one path: a Python handler shuts the context down and the spin loop sees it.
+    rclpy's own SIGINT handler is not installed: it also raises ``KeyboardInterrupt`` at whatever
+    bytecode the main thread is on, which can be after the loop has ended (in ``close()`` or
+    ``destroy_node()``), outside any ``try``.
     """
     confine()
     import signal
 
     import rclpy
     from rclpy.executors import ExternalShutdownException
+    from rclpy.signals import SignalHandlerOptions
 
-    rclpy.init(args=list(args) if args is not None else None)
+    rclpy.init(args=list(args) if args is not None else None, signal_handler_options=SignalHandlerOptions.NO)
     node = None
-    signal.signal(signal.SIGTERM, lambda *_: rclpy.try_shutdown())
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: rclpy.try_shutdown())
     try:
         node = make_node()
         serve_matched(node)       # ~/matched: what resumes a paused sim asks first
@@ -50,6 +57,10 @@ def run_node(make_node: Callable[[], Any], args: Sequence[str] | None = None) ->
                 close()
             node.destroy_node()
         rclpy.try_shutdown()
+        # stopped: a later signal must not kill the interpreter as it exits (Python's finalisation puts
+        # back SIG_DFL for the handlers it installed, not for an ignored signal)
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, signal.SIG_IGN)
     return 0
 
 
