@@ -11,14 +11,19 @@ AGE_TARGET = 0.99   # issue 5: the gain is ready at the trigger tick (age 0) in 
 def patch_age_rows(report, seconds: float = 60.0) -> None:  # noqa: ANN001 - bench/run.py's report
     """The stress runs of the DDS bad-student test (random and max_vx, seed 0, `wild` profile) in the fast
     loop, with the teacher's thread worker: how old the gain was when each patch first acted."""
-    from rtl_bringup.teacher_stress import StressOptions, first_action_counts, run
+    from rtl_bringup.teacher_stress import StressOptions, first_action_counts, run, trigger_ready_counts
 
     opts = StressOptions(students=["random", "max_vx"], seeds=[0], profile="wild", max_time_s=seconds, worker="thread")
-    n, age0, cert, cert0 = first_action_counts(run(opts, out=io.StringIO()))
+    results = run(opts, out=io.StringIO())
+    n, age0, cert, cert0 = first_action_counts(results)
+    trig, ready = trigger_ready_counts(results)
     share = age0 / n if n else float("nan")
     report("teacher: patch age 0 at first action (thread worker)", f"{age0} of {n} patches ({100 * share:.1f} %)",
            f"target >= {100 * AGE_TARGET:g} %: {'met' if share >= AGE_TARGET else 'MISSED'}; certified {cert}, "
            f"{cert0} of them at age 0; random + max_vx, wild course, {seconds:g} s each")
+    report("teacher: a verified gain for the trigger state ready at the trigger tick (thread worker)",
+           f"{ready} of {trig} triggers ({100 * ready / trig if trig else float('nan'):.1f} %)",
+           "the same runs; where it did not act, no gain certified and an older verified one ranked better")
 
 
 def run(report) -> None:

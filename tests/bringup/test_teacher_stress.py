@@ -100,6 +100,7 @@ def test_first_actions_are_counted_with_their_age(capsys) -> None:  # noqa: ANN0
         text = capsys.readouterr().out
         assert 0 < r.first_actions <= r.patches + 1, r       # each patch acts first once (one may still be solving)
         assert r.first_certified_age0 <= min(r.first_age0, r.first_certified) <= r.first_actions
+        assert r.first_actions <= r.triggers and 0 < r.trigger_ready <= r.triggers, r
         assert first_action_summary([r], worker) in text and f"({worker} worker)" in text
         if worker == "inline":                                    # deterministic: this run, exactly
             assert r.first_actions == r.patches and r.first_age0 == r.first_actions, r
@@ -116,6 +117,13 @@ def test_first_action_summary_adds_up_the_runs() -> None:
         "patch age at first action (thread worker): 0 ticks in 36 of 40 patches (90.0 %); certified 28 (70.0 %), "
         "of those 27 at age 0 (96.4 %)")
     assert first_action_summary([], "inline") == "no patch acted (inline worker)"
+    ready = run(10, 9, 8, 8)
+    ready.triggers, ready.trigger_ready = 10, 10
+    later = run(30, 27, 20, 19)
+    later.triggers, later.trigger_ready = 31, 29
+    assert first_action_summary([ready, later], "thread").endswith(
+        "(96.4 %). A verified gain solved for the trigger state was ready at the trigger tick in 39 of 41 triggers "
+        "(95.1 %)")
     with pytest.raises(ValueError, match="worker must be one of inline, thread"):
         StressOptions(worker="process").validate()
 

@@ -22,7 +22,9 @@ certified. With the default ``inline`` worker (untimed, no solving ahead: a seed
 every trigger tick solves its own state to the end, so a first action is older only when that solve
 did not certify and an older verified gain ranked better at the state; ``--worker thread`` runs the
 robot's teacher (a background worker solving ahead, wall-clock solve budgets), whose timing that
-number is about. Its runs are not repeatable.
+number is about. Its runs are not repeatable. The same line then counts the triggers at which an
+LMI-verified gain solved for the trigger state itself was ready by the trigger tick: the gain was on
+time there even where an older one acted.
 
 ``--trace DIR`` writes every run's ticks to ``DIR/<student>-seed<N>.csv`` (``TRACE_COLUMNS``): who
 acted and why, the certificate, ``e``, the applied action and the true base height, to look at a
@@ -116,6 +118,9 @@ class StressResult:
     first_age0: int = 0                   # of those, with a gain solved for that very tick (age 0)
     first_certified: int = 0              # of those, certified
     first_certified_age0: int = 0         # certified and at age 0
+    triggers: int = 0                     # patches started
+    trigger_ready: int = 0                # of those, with an LMI-verified gain solved for the trigger state itself
+                                          # by the trigger tick (whether or not it was the one that acted)
 
     @property
     def passed(self) -> bool:
@@ -199,6 +204,7 @@ def stress_run(student: str, seed: int, opts: StressOptions) -> StressResult:
         res = loop.run_episode(keep_records=False, on_tick=on_tick)
         wall = time.perf_counter() - w0
         firsts = list(loop.teacher.first_actions) if loop.teacher is not None else []
+        counters = dict(loop.teacher.counters) if loop.teacher is not None else {}
     finally:
         loop.close()
     if opts.trace_dir:
@@ -220,7 +226,8 @@ def stress_run(student: str, seed: int, opts: StressOptions) -> StressResult:
         limited_ticks=int(loop.coordinator.counters.get("student_limited", 0)) if loop.coordinator else 0,
         min_authority=round(authority[0], 4), first_actions=len(firsts),
         first_age0=sum(1 for age, _, _ in firsts if age == 0), first_certified=sum(1 for _, cert, _ in firsts if cert),
-        first_certified_age0=sum(1 for age, cert, _ in firsts if cert and age == 0))
+        first_certified_age0=sum(1 for age, cert, _ in firsts if cert and age == 0),
+        triggers=int(counters.get("triggers", 0)), trigger_ready=int(counters.get("trigger_solve_verified", 0)))
 
 
 def format_row(r: StressResult) -> str:
@@ -279,16 +286,25 @@ def first_action_counts(results: list[StressResult]) -> tuple[int, int, int, int
             sum(r.first_certified for r in results), sum(r.first_certified_age0 for r in results))
 
 
+def trigger_ready_counts(results: list[StressResult]) -> tuple[int, int]:
+    """(triggers, triggers with a verified gain solved for their own state by the trigger tick), summed."""
+    return sum(r.triggers for r in results), sum(r.trigger_ready for r in results)
+
+
 def first_action_summary(results: list[StressResult], worker: str) -> str:
     """How old the gain was when each patch first acted, over the runs (issue 5: on time = age 0). A first
     action that is not certified had no gain that certifies at that state; it is the best verified one by
-    rank, whatever its age."""
+    rank, whatever its age. The second sentence says how often a verified gain solved for the trigger state
+    itself was at hand at the trigger tick (whether it then acted or an older one ranked better)."""
     n, age0, cert, cert0 = first_action_counts(results)
     if n == 0:
         return f"no patch acted ({worker} worker)"
+    trig, ready = trigger_ready_counts(results)
     return (f"patch age at first action ({worker} worker): 0 ticks in {age0} of {n} patches ({100 * age0 / n:.1f} %); "
             f"certified {cert} ({100 * cert / n:.1f} %), of those {cert0} at age 0"
-            + (f" ({100 * cert0 / cert:.1f} %)" if cert else ""))
+            + (f" ({100 * cert0 / cert:.1f} %)" if cert else "")
+            + (f". A verified gain solved for the trigger state was ready at the trigger tick in {ready} of {trig} "
+               f"triggers ({100 * ready / trig:.1f} %)" if trig else ""))
 
 
 def student_summaries(results: list[StressResult]) -> list[str]:

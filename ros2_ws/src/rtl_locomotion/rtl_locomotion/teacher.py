@@ -1336,10 +1336,9 @@ class Teacher:
                 chk = out.check
                 chk.gain = res.gain  # type: ignore[attr-defined]
                 cands.append(("solve", chk))
+                self.counters["trigger_solve_verified" if chk.lmi_ok else "trigger_solve_unverified"] += 1
                 if chk.certified:
                     chosen = cands[-1]
-                elif not chk.lmi_ok:
-                    self.counters["trigger_solve_unverified"] += 1
         for level, gain in (("presolved", self.at_hand), ("last_verified", self.last_verified),
                             ("default", self.default_gain)):
             if chosen is not None:
