@@ -85,3 +85,34 @@ def test_train_command_overrides_reach_the_reward(tmp_path: Path) -> None:
 
     assert energy() < 0.0
     assert energy("--set", "reward.energy=0.0") == 0.0
+
+
+def test_action_bias_probe_moves_the_forward_speed(tmp_path: Path, capsys) -> None:  # noqa: ANN001
+    """``--action-bias`` adds to the forward acceleration the student proposes: a positive one walks
+    ahead of the reference, a negative one behind it; the log counts the rewarded ticks."""
+    import json
+
+    from rtl_bringup.runtime_learning import DEFAULT_CHECKPOINT, ForwardBias, StudentHooks
+
+    def mean_e_vx(bias: float) -> float:
+        st = LearningStudent(load_student_config(overrides={"learner": {"mode": "inline"}}), learn=False,
+                             hooks=StudentHooks(composition=ForwardBias(bias)))
+        st.load(DEFAULT_CHECKPOINT)
+        loop = FastLoop(LoopOptions(world="flat", navigation=False), st)
+        try:
+            res = loop.run_episode(max_time_s=3.0, on_tick=st.on_tick)
+        finally:
+            loop.close()
+        assert not res.fell
+        return float(np.mean([r.e[4] for r in res.records if r.t >= 1.5 and r.source == "student"]))
+
+    slow, fast = mean_e_vx(-1.0), mean_e_vx(1.0)
+    assert fast > slow + 0.05, (slow, fast)
+    assert ForwardBias(0.5).actor_part(ForwardBias(0.5).propose(np.ones(6), np.zeros(12)), np.zeros(12)).tolist() == [1.0] * 6
+    assert train_main(["--action-bias", "nan"]) == 2
+    assert "--action-bias must be a finite number" in capsys.readouterr().err
+    log = tmp_path / "probe.jsonl"
+    assert train_main(["--world", "flat", "--episodes", "1", "--max-time", "1", "--eval", "--action-bias", "0.5",
+                       "--from", str(DEFAULT_CHECKPOINT), "--log", str(log)]) == 0
+    line = json.loads(log.read_text().splitlines()[0])
+    assert line["ticks"] == 49                               # 50 ticks in 1 s; the last transition is cut off

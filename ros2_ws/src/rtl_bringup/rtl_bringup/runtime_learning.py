@@ -72,6 +72,25 @@ class ActionComposition(Protocol):
 
 
 @dataclass
+class ForwardBias:
+    """An :class:`ActionComposition` that adds ``bias`` (m/s^2) to the actor's forward acceleration ``a_vx``:
+    a probe of what the reward prefers (``rtl train --eval --action-bias``), e.g. how the per-tick reward
+    terms change when the student walks a little faster or slower than its actor would."""
+
+    bias: float
+
+    def propose(self, a_actor: np.ndarray, obs: np.ndarray) -> np.ndarray | None:
+        a = np.array(a_actor, dtype=float)
+        a[0] += self.bias
+        return a
+
+    def actor_part(self, applied: np.ndarray, obs: np.ndarray) -> np.ndarray:
+        a = np.array(applied, dtype=float)
+        a[0] -= self.bias
+        return a
+
+
+@dataclass
 class StudentHooks:
     """Explicit changes to the default HP-Student; ``None`` keeps the default."""
 
@@ -98,6 +117,7 @@ class LearningStudent:
         self.explore = learn if explore is None else explore
         self.env_steps = 0
         self.episode_return = 0.0
+        self.episode_ticks = 0
         self.term_sums: dict[str, float] = {}
         self._prev: tuple[TickRecord, dict[str, Any]] | None = None
         self._last_u: np.ndarray | None = None
@@ -115,6 +135,7 @@ class LearningStudent:
     def begin_episode(self) -> None:
         self._prev = None
         self.episode_return = 0.0
+        self.episode_ticks = 0
         self.term_sums = {}
 
     def on_tick(self, rec: TickRecord, info: dict[str, Any]) -> None:
@@ -135,6 +156,7 @@ class LearningStudent:
                                goal=bool(done and info["goal"]), collision=bool(info["collision"]),
                                fell=bool(done and info["fell"]))
         self.episode_return += r
+        self.episode_ticks += 1
         for k, v in terms.as_dict().items():
             self.term_sums[k] = self.term_sums.get(k, 0.0) + v
         if not (np.all(np.isfinite(rec.obs)) and np.all(np.isfinite(obs_next)) and math.isfinite(r)):
@@ -200,10 +222,11 @@ class EpisodeLog:
     ret: float
     terms: dict[str, float] = field(default_factory=dict)
     updates: int = 0
+    ticks: int = 0                  # rewarded transitions (the terms are their sums)
 
     def json_line(self) -> str:
         return json.dumps({"episode": self.episode, "seed": self.seed, "return": round(self.ret, 1),
-                           "updates": self.updates, **self.result,
+                           "updates": self.updates, "ticks": self.ticks, **self.result,
                            "terms": {k: round(v, 1) for k, v in self.terms.items()}})
 
 
@@ -255,7 +278,7 @@ def train(world: str, episodes: int, out: str | Path | None, start_from: str | P
             falls += int(res.fell)
             summary = {**res.summary(), "wall_s": round(res.wall_time, 1)}
             logs.append(EpisodeLog(ep, ep_seed, summary, student.episode_return, dict(student.term_sums),
-                                   student.learner.stats().get("updates", 0)))
+                                   student.learner.stats().get("updates", 0), student.episode_ticks))
             if log_path is not None:
                 with open(log_path, "a", encoding="utf-8") as fh:
                     fh.write(logs[-1].json_line() + "\n")
@@ -311,9 +334,15 @@ def main(argv: list[str] | None = None) -> int:
                     help="student config override over student_runtime.yaml, e.g. reward.energy=0.01 (repeatable)")
     ap.add_argument("--eval", action="store_true", help="frozen, no exploration, no checkpoint (evaluation)")
     ap.add_argument("--log", default=None, help="the per-episode log (JSON lines), written as episodes end")
+    ap.add_argument("--action-bias", type=float, default=0.0, metavar="A",
+                    help="m/s^2 added to the student's forward acceleration on every tick: a probe of what the "
+                         "reward prefers (with --eval; default 0)")
     a = ap.parse_args(argv)
     if a.episodes < 1:
         print("rtl train: --episodes must be >= 1", file=sys.stderr)
+        return 2
+    if not math.isfinite(a.action_bias):
+        print(f"rtl train: --action-bias must be a finite number of m/s^2 (got {a.action_bias})", file=sys.stderr)
         return 2
     try:
         overrides = dotted_overrides(a.set)
@@ -342,7 +371,8 @@ def main(argv: list[str] | None = None) -> int:
         overrides.setdefault("agent", {}).update(agent)
     logs = train(a.world, a.episodes, a.out, a.start_from, a.seed, a.prior_samples, a.max_time, learn=not a.eval,
                  teacher_profile=a.teacher, student_overrides=overrides or None, log_path=a.log,
-                 sim_overrides=None if a.pushes is None else {"pushes": a.pushes})
+                 sim_overrides=None if a.pushes is None else {"pushes": a.pushes},
+                 hooks=StudentHooks(composition=ForwardBias(a.action_bias)) if a.action_bias else None)
     for g in logs:
         print(g.json_line())
     falls = sum(int(g.result["fell"]) for g in logs)
