@@ -760,7 +760,7 @@ class ReducedPatchLMI:
         return alpha - (1.0 + 1.0 / gamma) * pc.kappa, 1.0 / (1.0 + gamma)
 
     def _build(self, groups: tuple[tuple[int, ...], ...], decay: float = 1.0) -> _Problem:
-        pc, lc = self.cfg.patch, self.cfg.lmi
+        lc = self.cfg.lmi
         a_coef, b_coef = self._decay(decay)
         delta = lc.margin
         mu = lc.regularization
