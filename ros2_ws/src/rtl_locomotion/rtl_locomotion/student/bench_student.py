@@ -49,7 +49,9 @@ def bench_student(cfg: StudentConfig | None = None, n_act: int = 2000, act_perio
     """Inference p50/p99 (µs) idle vs while learning, and update ms per batch size (DDPG/TD3 as configured).
 
     The busy measurement acts for at least ``n_act`` calls and ``busy_min_s`` wall seconds (on a fast
-    machine 2000 calls took 60 ms, less than the learner needed for one update)."""
+    machine 2000 calls took 60 ms, less than the learner needed for one update), and until the learner
+    has made at least one update (at most ``learn_s_max``): on a loaded machine the niced learner thread
+    once made none in the first second, and a "busy" latency without an update measures nothing."""
     cfg = cfg or load_student_config()
     rng = np.random.default_rng(0)
     agent = Agent(cfg.agent)
@@ -67,7 +69,8 @@ def bench_student(cfg: StudentConfig | None = None, n_act: int = 2000, act_perio
         t0 = time.perf_counter()
         u0 = learner.stats()["updates"]
         busy = np.empty(0)
-        while time.perf_counter() - t0 < learn_s_max and (busy.size < n_act or time.perf_counter() - t0 < busy_min_s):
+        while time.perf_counter() - t0 < learn_s_max and (busy.size < n_act or time.perf_counter() - t0 < busy_min_s
+                                                            or learner.stats()["updates"] == u0):
             busy = np.concatenate([busy, _act_latency(learner.act, obs, 500, act_period_s)])
         elapsed = time.perf_counter() - t0
         stats = learner.stats()
