@@ -43,7 +43,7 @@ def run_node(make_node: Callable[[], Any], args: Sequence[str] | None = None) ->
         # idle node blocked in spin() never saw SIGTERM (measured: alive an hour after `timeout` sent it)
         while rclpy.ok():
             executor.spin_once(timeout_sec=SIGNAL_POLL_S)
-    except (KeyboardInterrupt, ExternalShutdownException):
+    except ExternalShutdownException:
         pass
     except Exception:  # noqa: BLE001
         if rclpy.ok():
