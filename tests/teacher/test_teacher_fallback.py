@@ -139,3 +139,32 @@ def test_deferred_standby_is_the_standby_of_the_same_tick() -> None:
             (b.level, b.certified, b.patch_active)
     assert kinds == {True, False}           # both standby and patch ticks were seen
     assert "presolved" in levels            # ... and standby ticks that use the worker's gain
+
+
+def _check(worst_row: float, level: float, tick: int):  # noqa: ANN202
+    from rtl_locomotion.teacher import CertificateCheck
+
+    chk = CertificateCheck(lmi_ok=True, contained=False, nominal_ok=True, robust_ok=True, certified=False,
+                           lambda_min={}, level=level, elapsed_s=0.0, worst_row=worst_row)
+    chk.gain = Gain(Q=np.eye(10), R=np.zeros((6, 10)), T=np.eye(6), s=S_D, tick=tick,
+                     beta=1.0)  # type: ignore[attr-defined]
+    return chk
+
+
+def test_uncertified_gains_that_rank_the_same_act_with_the_freshest() -> None:
+    """Stress runs on the wild course (session 23): every late first action was an older verified gain whose
+    check at the trigger state equalled the trigger solve's to 1e-4 in the level and 1e-8 in the trajectory
+    (the same channel solution). Within the tolerance the trigger's own solve (age 0) acts; outside it the
+    better rank still wins, whatever its age."""
+    from rtl_locomotion.teacher import freshest_of_best
+
+    solve, old, default = ("solve", _check(0.7256, 1.06402, 100)), ("last_verified", _check(0.7256, 1.06394, 42)), \
+        ("default", _check(0.7203, 1.6848, -1))
+    assert freshest_of_best([solve, old, default], 0.01)[0] == "solve"
+    assert freshest_of_best([old, default, solve], 0.01)[0] == "solve"          # order does not matter
+    assert freshest_of_best([solve, old, default], 0.0)[0] == "last_verified"  # no tolerance: the strict rank
+    better = ("last_verified", _check(0.7256, 0.9, 42))                       # clearly deeper in its ellipsoid
+    assert freshest_of_best([solve, better, default], 0.01)[0] == "last_verified"
+    leaves = ("solve", _check(1.2, 0.5, 100))                                 # its trajectory leaves S
+    assert freshest_of_best([leaves, old], 0.01)[0] == "last_verified"
+    assert freshest_of_best([("solve", _check(1.005, 1.0, 100)), ("old", _check(1.0, 1.0, 3))], 0.01)[0] == "solve"

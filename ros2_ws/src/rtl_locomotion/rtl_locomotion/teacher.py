@@ -169,6 +169,18 @@ class CertificateCheck:
         return out
 
 
+def freshest_of_best(cands: list[tuple[str, CertificateCheck]], rtol: float) -> tuple[str, CertificateCheck]:
+    """The LMI-verified ``(origin, check)`` of best :meth:`CertificateCheck.rank`, where candidates that rank
+    the same within ``rtol`` (absolute on the S excess, relative on the level) count as tied and the gain
+    solved for the latest state wins: at a trigger, the solve for the trigger state itself (age 0) over an
+    older gain that checks the same at this state to within rounding. Each check carries its ``gain``."""
+    best = min(cands, key=lambda c: c[1].rank())
+    excess, level = best[1].rank()
+    tied = [c for c in cands
+            if c[1].rank()[0] <= excess + rtol and c[1].rank()[1] <= level * (1.0 + rtol)]
+    return max(tied, key=lambda c: (getattr(c[1], "gain").tick, -c[1].rank()[0], -c[1].rank()[1]))
+
+
 def lmi_blocks(Q: np.ndarray, R: np.ndarray, T: np.ndarray, A: np.ndarray, B: np.ndarray,
                e_hat: np.ndarray, cfg: TeacherConfig, sets: TeacherSets) -> dict[str, np.ndarray]:
     """The five LMI matrices of Theorem 1 in physical units (each must be positive definite)."""
@@ -1355,7 +1367,7 @@ class Teacher:
         else:
             verified = [c for c in cands if c[1].lmi_ok]
             if verified:
-                level0, chk = min(verified, key=lambda c: c[1].rank())
+                level0, chk = freshest_of_best(verified, cfg.solver.rank_tolerance)
                 level = f"best_uncertified:{level0}"
             else:
                 level, chk = "standstill", None  # type: ignore[assignment]

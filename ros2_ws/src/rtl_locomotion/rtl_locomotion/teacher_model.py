@@ -375,6 +375,10 @@ class SolverConfig:
     decay_cascade: list[float] = spec([1.0, 0.6, 0.35], gt=0.0, le=1.0,
                                       doc="then ask LMI 5 for decay alpha * this (firmer gains; still satisfies the "
                                           "profile's LMI 5) when Definition 2 fails at the profile's alpha")
+    rank_tolerance: float = spec(0.01, ge=0.0, le=1.0,
+                                 doc="uncertified gains that rank the same within this (absolute on the "
+                                     "trajectory's excess over S, relative on the level) are tied; the one "
+                                     "solved for the latest state acts (the trigger's own solve, age 0)")
     iterative_refinement: bool = spec(False, doc="Clarabel's iterative refinement (slower; the check decides anyway)")
     wall_clock_budgets: bool = spec(True, doc="false: ignore every time limit and budget, so a run depends only "
                                               "on its inputs (the fast loop, equivalence tests); never on a robot")

@@ -63,6 +63,7 @@ solver:
   couple_cascade: [100.0, 0.2, 0.0]  # decoupled first (100: every channel its own block, so a_v answers e_v
                                      # and a_w the attitude only), then channels < 0.2 decoupled, exact last
   decay_cascade: [1.0, 0.6, 0.35]  # then firmer gains (alpha x this) if Definition 2 fails
+  rank_tolerance: 0.01      # uncertified gains ranking the same within 1 % are tied: the freshest acts
   iterative_refinement: false
 worker:
   mode: thread              # thread | process | inline | off

@@ -50,6 +50,7 @@ solver:
   trigger_budget_s: 0.008
   couple_cascade: [0.2, 0.0]   # restricted fast stage first (channels < 0.2 decoupled), exact if needed
   decay_cascade: [1.0, 0.6, 0.35]  # then firmer gains (alpha x this) if Definition 2 fails
+  rank_tolerance: 0.01      # uncertified gains ranking the same within 1 % are tied: the freshest acts
   iterative_refinement: false
 worker:
   mode: thread

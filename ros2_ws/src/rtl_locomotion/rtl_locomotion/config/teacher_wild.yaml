@@ -68,6 +68,7 @@ solver:
                             # certify more states (67.7 % / 97.9 % in the sweep above) but their cross
                             # terms brought the robot down more often (docs/teacher.md, eighth integration)
   decay_cascade: [1.0, 0.6, 0.35]  # then firmer gains (alpha x this) if Definition 2 fails
+  rank_tolerance: 0.01      # uncertified gains ranking the same within 1 % are tied: the freshest acts
   iterative_refinement: false
 worker:
   mode: thread              # thread | process | inline | off
