@@ -23,7 +23,7 @@ def patch_age_rows(report, seconds: float = 60.0) -> None:  # noqa: ANN001 - ben
            f"{cert0} of them at age 0; random + max_vx, wild course, {seconds:g} s each")
     report("teacher: a verified gain for the trigger state ready at the trigger tick (thread worker)",
            f"{ready} of {trig} triggers ({100 * ready / trig if trig else float('nan'):.1f} %)",
-           "the same runs; where it did not act, no gain certified and an older verified one ranked better")
+           "the same runs; where it did not act, no gain certified and an older verified one ranked clearly better")
 
 
 def run(report) -> None:

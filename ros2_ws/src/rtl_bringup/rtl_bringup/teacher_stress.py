@@ -20,7 +20,8 @@ The last line says how old the gain was when each patch first acted (0 ticks: so
 trigger tick itself; issue 5 asks for that in >= 99 % of the triggers), and how many first actions were
 certified. With the default ``inline`` worker (untimed, no solving ahead: a seed gives the same run)
 every trigger tick solves its own state to the end, so a first action is older only when that solve
-did not certify and an older verified gain ranked better at the state; ``--worker thread`` runs the
+did not certify and an older verified gain ranked clearly better at the state (beyond
+``solver.rank_tolerance``; within it the freshest acts); ``--worker thread`` runs the
 robot's teacher (a background worker solving ahead, wall-clock solve budgets), whose timing that
 number is about. Its runs are not repeatable. The same line then counts the triggers at which an
 LMI-verified gain solved for the trigger state itself was ready by the trigger tick: the gain was on

@@ -152,7 +152,8 @@ class CertificateCheck:
 
     def rank(self) -> tuple[float, float]:
         """Order of preference among uncertified but LMI-verified gains: the nominal trajectory that
-        stays deepest inside S first, then the smallest level of the state in the ellipsoid."""
+        stays deepest inside S first, then the smallest level of the state in the ellipsoid (ties within
+        ``solver.rank_tolerance``: :func:`freshest_of_best`)."""
         return (max(self.worst_row - 1.0, 0.0), self.level)
 
     @property
