@@ -205,7 +205,8 @@ class TeacherSets:
         return lim
 
     def clip_action(self, a: np.ndarray) -> np.ndarray:
-        """Project ``a`` into the teacher's box ``d`` (inside A; elementwise clip for box rows, else a uniform scaling toward 0)."""
+        """Project ``a`` into the teacher's box ``d`` (inside A; elementwise clip for box rows, else a uniform
+        scaling toward 0)."""
         a = np.asarray(a, dtype=float)
         lim = self.action_limits()
         out = np.clip(a, -lim, lim)
