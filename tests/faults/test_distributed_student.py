@@ -25,6 +25,7 @@ from rtl_common.dds import confine
 confine()  # before anything imports rclpy (this file also runs as the probe script)
 
 import argparse  # noqa: E402
+import collections  # noqa: E402
 import contextlib  # noqa: E402
 import json  # noqa: E402
 import math  # noqa: E402
@@ -191,7 +192,9 @@ def _fresh_student_ticks(status: list[dict], actions: list[dict]) -> set[int]:
     return fresh
 
 
-@pytest.mark.skipif(os.geteuid() != 0 or shutil.which("ip") is None, reason="needs root and iproute2 to create network namespaces (CI runs as root); without them the distributed-student check does not run")
+@pytest.mark.skipif(os.geteuid() != 0 or shutil.which("ip") is None,
+                    reason="needs root and iproute2 to create network namespaces (CI runs as root); without them "
+                           "the distributed-student check does not run")
 def test_student_on_another_host_survives_a_cut_link(tmp_path: Path) -> None:
     from rtl_common.dds import confined_env
     from rtl_common.processes import NodeProcess, stop_all
@@ -235,16 +238,20 @@ def test_student_on_another_host_survives_a_cut_link(tmp_path: Path) -> None:
     from rtl_locomotion.coordinator import R_EARLY, R_HANDBACK, R_REPATCH, R_WINDOW, TRIGGER_REASONS
 
     windows = {R_WINDOW, R_REPATCH, R_HANDBACK, R_EARLY, *TRIGGER_REASONS}   # the teacher's own windows
-    before = [s for s in status if s["wall"] < cut and s["reason"] not in windows]
+    # from the coordinator's first student decision on: until DDS has matched the student across the link
+    # (up to ~1.5 s after the probe saw the graph, as in the student graph test) the ticks read student_missing
+    first = min((s["wall"] for s in status if s["reason"] == "student"), default=math.inf)
+    before = [s for s in status if first <= s["wall"] < cut and s["reason"] not in windows]
     during = [s for s in status if cut <= s["wall"] < restore]
     after = [s for s in status if s["wall"] >= restore]
     fresh = _fresh_student_ticks(status, actions)
 
-    # 1. over the link the student acts: outside the teacher's windows (the start-up transient),
-    #    the ticks before the cut are the student's own, fresh actions
+    # 1. over the link the student acts: outside the teacher's windows (the start-up transient), the
+    #    ticks between its first decision and the cut are the student's own, fresh actions
     assert len(before) >= 25
     share = sum(s["tick"] in fresh for s in before) / len(before)
-    assert share > 0.8, f"only {share:.0%} of the ticks before the cut were the student's"
+    assert share > 0.8, (f"only {share:.0%} of the ticks before the cut were the student's; their reasons: "
+                         f"{collections.Counter(s['reason'] for s in before).most_common()}")
 
     # 2. the cut is real: no student action crossed the link while it was down
     crossed = [a for a in actions if cut + 0.2 < a["wall"] < restore]
