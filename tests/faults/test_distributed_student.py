@@ -239,7 +239,7 @@ def test_student_on_another_host_survives_a_cut_link(tmp_path: Path) -> None:
 
     windows = {R_WINDOW, R_REPATCH, R_HANDBACK, R_EARLY, *TRIGGER_REASONS}   # the teacher's own windows
     # from the coordinator's first student decision on: until DDS has matched the student across the link
-    # (up to ~1.5 s after the probe saw the graph, as in the student graph test) the ticks read student_missing
+    # (it lagged the probe by up to ~1.5 s in the student graph test) the ticks can only read student_missing
     first = min((s["wall"] for s in status if s["reason"] == "student"), default=math.inf)
     before = [s for s in status if first <= s["wall"] < cut and s["reason"] not in windows]
     during = [s for s in status if cut <= s["wall"] < restore]

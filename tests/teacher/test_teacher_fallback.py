@@ -146,8 +146,8 @@ def _check(worst_row: float, level: float, tick: int):  # noqa: ANN202
 
     chk = CertificateCheck(lmi_ok=True, contained=False, nominal_ok=True, robust_ok=True, certified=False,
                            lambda_min={}, level=level, elapsed_s=0.0, worst_row=worst_row)
-    chk.gain = Gain(Q=np.eye(10), R=np.zeros((6, 10)), T=np.eye(6), s=S_D, tick=tick,
-                     beta=1.0)  # type: ignore[attr-defined]
+    chk.gain = Gain(Q=np.eye(10), R=np.zeros((6, 10)), T=np.eye(6), s=S_D, tick=tick,  # type: ignore[attr-defined]
+                     beta=1.0)
     return chk
 
 

@@ -175,11 +175,10 @@ def freshest_of_best(cands: list[tuple[str, CertificateCheck]], rtol: float) -> 
     the same within ``rtol`` (absolute on the S excess, relative on the level) count as tied and the gain
     solved for the latest state wins: at a trigger, the solve for the trigger state itself (age 0) over an
     older gain that checks the same at this state to within rounding. Each check carries its ``gain``."""
-    best = min(cands, key=lambda c: c[1].rank())
-    excess, level = best[1].rank()
-    tied = [c for c in cands
-            if c[1].rank()[0] <= excess + rtol and c[1].rank()[1] <= level * (1.0 + rtol)]
-    return max(tied, key=lambda c: (getattr(c[1], "gain").tick, -c[1].rank()[0], -c[1].rank()[1]))
+    ranked = [(c, c[1].rank()) for c in cands]
+    excess, level = min(r for _, r in ranked)
+    tied = [(c, r) for c, r in ranked if r[0] <= excess + rtol and r[1] <= level * (1.0 + rtol)]
+    return max(tied, key=lambda cr: (getattr(cr[0][1], "gain").tick, -cr[1][0], -cr[1][1]))[0]
 
 
 def lmi_blocks(Q: np.ndarray, R: np.ndarray, T: np.ndarray, A: np.ndarray, B: np.ndarray,
