@@ -187,3 +187,65 @@ def test_paper_profile_certifies_nothing_in_the_band() -> None:
     e[0] = 0.12
     out = solve_patch(solver, cfg, S_D + e, e, cfg.patch.chi * e, cfg.patch.tau, budget_s=5.0)
     assert out.check is None or not out.check.certified
+
+
+def _decoupled_miss(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A general state (every error non-zero) whose decoupled stage does not certify: the split stage's case."""
+    for _ in range(200):
+        e, s = margin_state(rng, attitude=0.15, rates=0.4)
+        e_star = SETS.patch_centre(e, CFG.patch.chi, CFG.patch.centre == "rest")
+        res = SOLVER.solve(s, e, e_star, CFG.patch.tau, time_limit_s=5.0, couple_threshold=100.0)
+        if res.gain is None or res.beta >= 1.0:
+            return e, s, e_star
+    raise AssertionError("no state of 200 needs more than the decoupled stage")
+
+
+def test_split_stage_has_no_gain_between_translation_and_attitude() -> None:
+    """``split``: translation (h, vx, vy with vz) and attitude in separate blocks, so no action of one kind
+    answers an error of the other kind; the coupled block of the same threshold has such terms."""
+    e, s, e_star = _decoupled_miss(np.random.default_rng(3))
+    trans_x, att_x = [0, 4, 5, 6], [1, 2, 3, 7, 8, 9]
+    split = SOLVER.solve(s, e, e_star, CFG.patch.tau, time_limit_s=5.0, couple_threshold=0.2, split=True)
+    joint = SOLVER.solve(s, e, e_star, CFG.patch.tau, time_limit_s=5.0, couple_threshold=0.2)
+    assert split.gain is not None and joint.gain is not None and not split.exact
+    for g, cross in ((split.gain, 0.0), (joint.gain, None)):
+        f, q = g.F, g.Q
+        blocks = (np.abs(f[:3][:, att_x]).max(), np.abs(f[3:][:, trans_x]).max(), np.abs(q[np.ix_(trans_x, att_x)]).max())
+        if cross is None:
+            assert max(blocks) > 1e-3, blocks                 # the joint block does couple them
+        else:
+            assert max(blocks) <= 1e-12 * max(np.abs(f).max(), 1.0), blocks
+    assert split.beta >= joint.beta - 1e-6                    # a restriction: never a smaller level
+    chk = check_certificate(split.gain, MODEL.A(s), MODEL.B(s), e, e_star, CFG.patch.tau, CFG, SETS)
+    if chk.theorem1:
+        assert independent_lmis_hold(split.gain, s, e, e_star)
+
+
+def test_cascade_runs_the_split_stage_first_and_skips_blocks_already_solved() -> None:
+    e, s, e_star = _decoupled_miss(np.random.default_rng(3))
+    calls: list[tuple[float, bool, float]] = []
+
+    def run(cfg) -> None:  # noqa: ANN001 - TeacherConfig
+        solver = ReducedPatchLMI(cfg)
+        inner = solver.solve
+
+        def counted(*args, **kw):  # noqa: ANN002, ANN003, ANN202
+            calls.append((kw["couple_threshold"], kw["split"], kw["decay"]))
+            return inner(*args, **kw)
+
+        solver.solve = counted  # type: ignore[method-assign]
+        solve_patch(solver, cfg, s, e, e_star, cfg.patch.tau, budget_s=5.0)
+
+    run(load_teacher_config("default", {"solver": {"couple_cascade": [100.0, 0.2, 0.0], "split_cascade": [0.2],
+                                                   "decay_cascade": [1.0]}}))
+    assert calls[0] == (100.0, False, 1.0) and calls[1] == (0.2, True, 1.0), calls
+    calls.clear()
+    # a second all-decoupled threshold has the same blocks as the first: it is not solved again
+    run(load_teacher_config("default", {"solver": {"couple_cascade": [100.0, 50.0], "split_cascade": [],
+                                                   "decay_cascade": [1.0]}}))
+    assert calls == [(100.0, False, 1.0)], calls
+
+
+def test_split_cascade_must_name_thresholds_of_the_couple_cascade() -> None:
+    with pytest.raises(ValueError, match="split_cascade"):
+        load_teacher_config("default", {"solver": {"split_cascade": [0.3]}})

@@ -42,7 +42,7 @@ import threading
 import time
 from collections import Counter
 from dataclasses import dataclass
-from typing import Callable
+from typing import Callable, Iterable
 
 import numpy as np
 import scipy.sparse as sp
@@ -527,9 +527,9 @@ class PatchLMI:
 
     def solve(self, s: np.ndarray, e: np.ndarray, e_star: np.ndarray, tau_rem: int | None = None,
               tick: int = 0, time_limit_s: float | None = None, couple_threshold: float = 0.0,
-              decay: float = 1.0) -> SolveResult:
+              decay: float = 1.0, split: bool = False) -> SolveResult:
         """Solve the patch for state ``s`` (its A(s)), error ``e`` and centre ``e*``; never raises.
-        (``couple_threshold`` and ``decay`` are accepted for a common signature and ignored.)"""
+        (``couple_threshold``, ``decay`` and ``split`` are accepted for a common signature and ignored.)"""
         t0 = time.perf_counter()
         tau_rem = self.cfg.patch.tau if tau_rem is None else tau_rem
         try:
@@ -678,12 +678,16 @@ class ReducedPatchLMI:
 
     The channels that carry state are solved as one coupled block (``couple_threshold`` = 0: the optimum
     of the full problem) or, with ``couple_threshold`` > 0, channels whose normalised error is smaller are
-    given their own blocks (a restriction: faster, never wrong, sometimes less coverage). Every result
-    goes back to physical units at ``A(s)`` and is checked there by :func:`check_certificate`.
+    given their own blocks (a restriction: faster, never wrong, sometimes less coverage). With ``split``
+    the coupled channels form two blocks, the translational ones (h, vx, vy) and the attitude ones: no
+    gain from one kind of error to the other kind of action (also a restriction; about half the solve
+    time of the one block). Every result goes back to physical units at ``A(s)`` and is checked there by
+    :func:`check_certificate`.
     """
 
     CHANNELS: tuple[tuple[int, ...], ...] = ((I_H, 6), (4,), (5,), (I_ROLL, 7), (I_PITCH, 8), (3, 9))
     ACTIONS = (2, 0, 1, 3, 4, 5)
+    TRANSLATION = (0, 1, 2)      # the channels of h (with vz), vx and vy; the others are the attitude's
 
     @staticmethod
     def applicable(cfg: TeacherConfig) -> tuple[bool, str]:
@@ -897,13 +901,48 @@ class ReducedPatchLMI:
         return self._zero[ch]
 
     # --- the solve -------------------------------------------------------------------------
+    def _reduced(self, s: np.ndarray, e_hat: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(x, o, S, U)``: ``e^`` in the attitude-free frame (``S``, ``U`` of :meth:`TeacherModel.frame`),
+        normalised by the state scale and turned by the attitude basis ``o`` (3 x 3)."""
+        big_s, big_u = self.model.frame(s)
+        x = (big_s @ e_hat) / self.N
+        o = np.eye(3)
+        if self.attitude_symmetric:
+            o = _attitude_basis(x[1:4], x[7:10])
+            x[1:4] = o @ x[1:4]
+            x[7:10] = o @ x[7:10]
+        return x, o, big_s, big_u
+
+    def _groups(self, x: np.ndarray, couple_threshold: float, split: bool) -> tuple[tuple[tuple[int, ...], ...], list[int]]:
+        """(the blocks of channels solved together, the channels that carry no state) for ``x``."""
+        norms = [float(np.linalg.norm(x[list(st_)])) for st_ in self.CHANNELS]
+        carry = [ch for ch in range(len(self.CHANNELS))
+                 if norms[ch] > 1e-12 or (self.cfg.lmi.definition2_rows and self.rows_of[ch])]
+        coupled = tuple(ch for ch in carry if norms[ch] >= couple_threshold)
+        kinds = ((tuple(ch for ch in coupled if ch in self.TRANSLATION),
+                  tuple(ch for ch in coupled if ch not in self.TRANSLATION)) if split else (coupled,))
+        singles = tuple((ch,) for ch in carry if ch not in coupled)
+        return tuple(k for k in kinds if k) + singles, [ch for ch in range(len(self.CHANNELS)) if ch not in carry]
+
+    def stage_blocks(self, s: np.ndarray, e: np.ndarray, e_star: np.ndarray,
+                     stages: Iterable[tuple[float, bool]]) -> dict[tuple[float, bool], tuple[tuple[int, ...], ...]]:
+        """For each ``(couple_threshold, split)``, the blocks :meth:`solve` would solve (none for non-finite
+        input): two stages with the same blocks solve the same problem."""
+        e_hat = np.asarray(e, dtype=float) - np.asarray(e_star, dtype=float)
+        s = np.asarray(s, dtype=float)
+        if not (np.all(np.isfinite(e_hat)) and np.all(np.isfinite(s))):
+            return {}
+        x = self._reduced(s, e_hat)[0]
+        return {(thr, split): self._groups(x, thr, split)[0] for thr, split in set(stages)}
+
     def solve(self, s: np.ndarray, e: np.ndarray, e_star: np.ndarray, tau_rem: int | None = None,
               tick: int = 0, time_limit_s: float | None = None, couple_threshold: float = 0.0,
-              decay: float = 1.0) -> SolveResult:
+              decay: float = 1.0, split: bool = False) -> SolveResult:
         """Solve the patch for state ``s`` (its ``A(s)``), error ``e`` and centre ``e*``; never raises.
 
         ``decay`` < 1 asks LMI 5 for the faster decay ``decay * alpha`` (stronger than the profile's LMI 5,
-        so the gain still satisfies it): firmer gains, for states that need a fast first step."""
+        so the gain still satisfies it): firmer gains, for states that need a fast first step. ``split``:
+        translation and attitude in separate blocks (see the class docstring)."""
         t0 = time.perf_counter()
         tau_rem = self.cfg.patch.tau if tau_rem is None else tau_rem
         limit = float(time_limit_s if time_limit_s is not None else self.cfg.solver.time_limit_s)
@@ -913,21 +952,9 @@ class ReducedPatchLMI:
             e_hat = np.asarray(e, dtype=float) - e_star
             if not (np.all(np.isfinite(e_hat)) and np.all(np.isfinite(s)) and np.all(np.isfinite(e_star))):
                 return SolveResult("error", None, math.inf, time.perf_counter() - t0, 0.0, detail="non-finite input")
-            big_s, big_u = self.model.frame(s)
-            x = (big_s @ e_hat) / self.N
-            o = np.eye(3)
-            if self.attitude_symmetric:
-                o = _attitude_basis(x[1:4], x[7:10])
-                x[1:4] = o @ x[1:4]
-                x[7:10] = o @ x[7:10]
-            norms = [float(np.linalg.norm(x[list(st_)])) for st_ in self.CHANNELS]
-            carry = [ch for ch in range(len(self.CHANNELS))
-                     if norms[ch] > 1e-12 or (self.cfg.lmi.definition2_rows and self.rows_of[ch])]
-            coupled = tuple(ch for ch in carry if norms[ch] >= couple_threshold)
-            singles = tuple((ch,) for ch in carry if ch not in coupled)
-            exact = len(singles) == 0 or (len(coupled) == 0 and len(singles) == 1)
-            groups = ((coupled,) if coupled else ()) + singles
-            zero = [ch for ch in range(len(self.CHANNELS)) if ch not in carry]
+            x, o, big_s, big_u = self._reduced(s, e_hat)
+            groups, zero = self._groups(x, couple_threshold, split)
+            exact = len(groups) <= 1
             q0 = np.zeros((STATE_DIM, STATE_DIM))
             r0 = np.zeros((ACTION_DIM, STATE_DIM))
             solver_time, iters, status, beta = 0.0, 0, "Solved", 0.0
@@ -997,8 +1024,10 @@ def solve_patch(solver: "ReducedPatchLMI | PatchLMI", cfg: TeacherConfig, s: np.
     """Solve in stages and check each gain at ``A(s)``; stop at the first certified one.
 
     Stages: for each coupling threshold of ``cfg.solver.couple_cascade`` (restricted and fast first, the
-    exact problem last), each ``decay`` of ``cfg.solver.decay_cascade`` (1 = the profile's alpha;
-    smaller = a faster decay, i.e. firmer gains, which Definition 2 needs near S's boundary).
+    exact problem last; a threshold in ``cfg.solver.split_cascade`` first with translation and attitude
+    as separate blocks), each ``decay`` of ``cfg.solver.decay_cascade`` (1 = the profile's alpha;
+    smaller = a faster decay, i.e. firmer gains, which Definition 2 needs near S's boundary). A stage
+    whose blocks an earlier stage already solved at that decay is skipped.
     Returns the certified outcome, else the LMI-verified one of best :meth:`CertificateCheck.rank`,
     else the last.
     Never raises; honours ``budget_s``."""
@@ -1007,16 +1036,22 @@ def solve_patch(solver: "ReducedPatchLMI | PatchLMI", cfg: TeacherConfig, s: np.
     budget = cfg.solver.time_limit_s if budget_s is None else budget_s
     timed = cfg.solver.wall_clock_budgets
     if isinstance(solver, ReducedPatchLMI):
-        stages = [(thr, dec) for thr in cfg.solver.couple_cascade for dec in cfg.solver.decay_cascade]
+        stages = [(thr, split, dec) for thr in cfg.solver.couple_cascade
+                  for split in ((True, False) if thr in cfg.solver.split_cascade else (False,))
+                  for dec in cfg.solver.decay_cascade]
+        blocks = solver.stage_blocks(s, e, e_star, [(thr, split) for thr, split, _ in stages])
     else:
-        stages = [(0.0, 1.0)]
+        stages = [(0.0, False, 1.0)]
+        blocks = {}
     best: PatchOutcome | None = None
     last: PatchOutcome | None = None
     exact_done: set[float] = set()
-    no_room: set[float] = set()                   # thresholds whose ellipsoid cannot contain the state
+    no_room: set[tuple[float, bool]] = set()      # stages whose ellipsoid cannot contain the state
+    solved: set[tuple[object, float]] = set()     # (blocks, decay) already solved
     stage_cost = 0.0
-    for i, (thr, dec) in enumerate(stages):
-        if dec in exact_done or thr in no_room:
+    for i, (thr, split, dec) in enumerate(stages):
+        key = (blocks.get((thr, split), (thr, split)), dec)
+        if dec in exact_done or (thr, split) in no_room or key in solved:
             continue
         left = budget - (time.perf_counter() - t0) if timed else UNTIMED_LIMIT_S
         if timed and (left <= 0.0 or (i > 0 and left < stage_cost)):
@@ -1027,9 +1062,11 @@ def solve_patch(solver: "ReducedPatchLMI | PatchLMI", cfg: TeacherConfig, s: np.
             break
         t_stage = time.perf_counter()
         try:
-            res = solver.solve(s, e, e_star, tau_rem, tick, time_limit_s=left, couple_threshold=thr, decay=dec)
+            res = solver.solve(s, e, e_star, tau_rem, tick, time_limit_s=left, couple_threshold=thr, decay=dec,
+                               split=split)
         except Exception as err:  # noqa: BLE001 - a solver must not take the control path down
             res = SolveResult("error", None, math.inf, time.perf_counter() - t_stage, 0.0, detail=repr(err))
+        solved.add(key)
         chk = None
         if res.gain is not None:
             chk = check_certificate(res.gain, model.A(s), model.B(s), e, e_star, tau_rem, cfg, sets)
@@ -1042,7 +1079,7 @@ def solve_patch(solver: "ReducedPatchLMI | PatchLMI", cfg: TeacherConfig, s: np.
         if res.exact:
             exact_done.add(dec)                   # the exact problem at this decay was solved
         if res.gain is not None and res.beta >= 1.0 - cfg.lmi.containment_margin:
-            no_room.add(thr)                      # a faster decay only shrinks the feasible set: skip it
+            no_room.add((thr, split))             # a faster decay only shrinks the feasible set: skip it
             if res.exact:
                 break
     out = best or last or PatchOutcome(SolveResult("error", None, math.inf, 0.0, 0.0, detail="no stage"), None, 0, 0.0)

@@ -373,6 +373,10 @@ class SolverConfig:
                                        doc="solve stages: channels whose normalised error is below the "
                                            "threshold get their own blocks (a restriction, faster); the next "
                                            "stage runs only if the gain does not certify; 0 = exact")
+    split_cascade: list[float] = spec([], ge=0.0, le=100.0,
+                                      doc="thresholds of couple_cascade whose stage is first tried with translation "
+                                          "(h, vx, vy) and attitude as two separate coupled blocks (faster; no "
+                                          "gain from one kind of error to the other kind of action)")
     decay_cascade: list[float] = spec([1.0, 0.6, 0.35], gt=0.0, le=1.0,
                                       doc="then ask LMI 5 for decay alpha * this (firmer gains; still satisfies the "
                                           "profile's LMI 5) when Definition 2 fails at the profile's alpha")
@@ -387,6 +391,10 @@ class SolverConfig:
     def validate(self) -> None:
         if not self.couple_cascade:
             raise ValueError("couple_cascade needs at least one stage (0.0 = the exact problem)")
+        stray = [t for t in self.split_cascade if t not in self.couple_cascade]
+        if stray:
+            raise ValueError(f"split_cascade {stray} not in couple_cascade {self.couple_cascade}: each split stage "
+                             "runs before the coupled stage of the same threshold")
 
 
 @dataclass

@@ -62,6 +62,9 @@ solver:
   trigger_budget_s: 0.008   # the solve at the trigger tick itself (age 0) must finish within this
   couple_cascade: [100.0, 0.2, 0.0]  # decoupled first (100: every channel its own block, so a_v answers e_v
                                      # and a_w the attitude only), then channels < 0.2 decoupled, exact last
+  split_cascade: [0.2]      # the 0.2 stage first with translation (h, vx, vy) and attitude as two blocks:
+                            # half its solve time, no cross terms; certifies 7 of the 10 bench states that
+                            # the decoupled stage does not (docs/teacher.md, "Solver and speed")
   decay_cascade: [1.0, 0.6, 0.35]  # then firmer gains (alpha x this) if Definition 2 fails
   rank_tolerance: 0.01      # uncertified gains ranking the same within 1 % are tied: the freshest acts
   iterative_refinement: false
