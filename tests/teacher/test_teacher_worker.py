@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from rtl_locomotion.coordinator import Coordinator, CoordinatorConfig
-from rtl_locomotion.teacher import SolveAheadWorker, Teacher, _Request, make_solver
+from rtl_locomotion.teacher import SolveAheadWorker, Teacher, _Request
 from rtl_locomotion.teacher_model import load_teacher_config
 
 S_D = np.array([0.30, 0, 0, 0, 0.4, 0, 0, 0, 0, 0.0])
@@ -141,8 +141,55 @@ def test_nominal_closed_loop_with_bad_students(student_kind: str, seed: int) -> 
         if student_kind == "push_vx":
             assert outside_after == 0, "e left S beyond the first tick after a trigger"
         assert t.counters.get("exception", 0) == 0
+        # on the model the certificate is about, no certified state ever leaves its ellipsoid or S
+        assert not any(k.startswith("void_") for k in t.counters), dict(t.counters)
         st = t.status()
         # a certified first action is on time: solved for the trigger tick itself
         certified_first = [(age, lvl) for age, cert, lvl in t.first_actions if cert]
         assert all(age == 0 and lvl == "solve" for age, lvl in certified_first), certified_first
         assert st["certified_first_fraction"] >= (0.95 if student_kind == "push_vx" else 0.5)
+
+
+def _pushed_loop(void_on_exit: str, ticks: int = 300) -> tuple[list[tuple[bool, bool, bool, str, np.ndarray]], dict]:
+    """The nominal loop of the test above with the vx-pushing student, plus a forward push of 4 m/s^2 on
+    every teacher tick that the model does not know (the walking robot realises about half of a braking
+    command). Per teacher tick: (flagged certified, e outside S, the certificate's first tick, level, applied)."""
+    cfg = load_teacher_config("default", {"worker": {"mode": "inline"}, "solver": {"trigger_budget_s": 1.0},
+                                          "lmi": {"void_on_exit": void_on_exit}})
+    model, sets = cfg.teacher_model(), cfg.teacher_sets()
+    co = Coordinator(CoordinatorConfig(), cfg)
+    push = np.zeros(10)
+    push[4] = 0.02 * 4.0
+    e = np.zeros(10)
+    out = []
+    with Teacher(cfg) as t:
+        for k in range(ticks):
+            s = S_D + e
+            ta = t.step(e, s, k)
+            d = co.step(k, 0.02 * k, e, s, np.array([10.0, 0, 0, 0, 0, 0]), None, ta)
+            if d.mode == "teacher":
+                # a certificate starts at a trigger, or where an adopted gain certifies an uncertified patch
+                starts = bool(d.new_patch) or not (out and out[-1][0])
+                out.append((bool(d.certified), not sets.in_S(e), starts, ta.level, d.applied.copy()))
+            e = model.A(s) @ e + model.B(s) @ d.applied + (push if d.mode == "teacher" else 0.0)
+        return out, dict(t.counters)
+
+
+def test_a_certified_patch_whose_state_leaves_s_is_flagged_uncertified() -> None:
+    """The certificate is a statement about the model: once the robot does not follow it and the state
+    leaves S after the patch's first tick (or the gain's ellipsoid), the rest of the window is flagged
+    uncertified (``flag``), the same gain acting; ``resolve`` also re-solves for the state; ``off`` is the
+    old claim, kept as a switch, and shows what the flag prevents."""
+    off, c_off = _pushed_loop("off")
+    assert any(cert and outside and not first for cert, outside, first, _, _ in off)     # the false claim
+    flag, c_flag = _pushed_loop("flag")
+    assert not any(cert and outside and not first for cert, outside, first, _, _ in flag)
+    assert c_flag.get("void_left_S", 0) + c_flag.get("void_left_ellipsoid", 0) >= 1
+    assert any(lvl.startswith("void:") and not cert for cert, _, _, lvl, _ in flag)
+    assert sum(cert for cert, *_ in flag) < sum(cert for cert, *_ in off)
+    assert len(flag) == len(off) and all(np.array_equal(a[4], b[4]) for a, b in zip(flag, off))   # same actions
+    resolve, c_res = _pushed_loop("resolve")
+    assert not any(cert and outside and not first for cert, outside, first, _, _ in resolve)
+    levels = [lvl for *_, lvl, _ in resolve]
+    first_void = next(i for i, lvl in enumerate(levels) if lvl.startswith("void:"))
+    assert "adopted" in levels[first_void:] and c_res.get("adopted", 0) >= 1   # a gain for the state took over

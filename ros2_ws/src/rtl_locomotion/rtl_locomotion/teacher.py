@@ -1247,6 +1247,8 @@ class _Patch:
     reason: str
     acted: bool = False
     adopt_pending: bool = False
+    void: bool = False           # the state left the certified gain's ellipsoid or S (Teacher._void)
+    checked_at: int = 0          # the tick of the state the acting gain was certified at (start or adoption)
 
 
 LEVELS = ("solve", "presolved", "last_verified", "default", "adopted")
@@ -1415,7 +1417,7 @@ class Teacher:
         self._patch = _Patch(pid=self._pid, start=int(tick), end=int(tick) + self.tau, e_star=e_star, gain=gain,
                              F=gain.F if gain is not None else None, P=gain.P if gain is not None else None,
                              certified=certified, robust=bool(chk.robust_ok) if chk is not None else False,
-                             level=level, reason=reason)
+                             level=level, reason=reason, checked_at=int(tick))
         self.counters[f"level_{level.split(':')[0]}"] += 1
         self.counters["certified_patches" if certified else "uncertified_patches"] += 1
         if certified:
@@ -1436,6 +1438,11 @@ class Teacher:
             e_hat = e - p.e_star
             a = p.F @ e_hat
             value = float(e_hat @ p.P @ e_hat)
+            # the certificate: from the state it was checked at, the next states stay in S and in the
+            # ellipsoid (that state itself may lie outside S: a trigger outside S)
+            if p.certified and self.cfg.lmi.void_on_exit != "off" and \
+                    (value > 1.0 or (tick > p.checked_at and not self.sets.in_S(e))):
+                self._void(p, "ellipsoid" if value > 1.0 else "S", tick)
         clipped = not self.sets.in_A(a)
         if clipped:
             a = self.sets.clip_action(a)
@@ -1454,6 +1461,18 @@ class Teacher:
                              level=p.level, e_star=p.e_star.copy(), tick=int(tick), reason=p.reason,
                              robust=p.robust, first_action=first, value=value, clipped=clipped, patch_id=p.pid)
 
+    def _void(self, p: _Patch, left: str, tick: int) -> None:
+        """The state left the certified gain's ellipsoid or S (``left``): the robot did not follow the
+        model, so the certificate, a statement about the model from the patch's start, says nothing
+        about this state. The rest of the window is uncertified; with ``void_on_exit: resolve``
+        :meth:`observe` asks the worker for a gain for the state, as for any uncertified patch, and one
+        that certifies is adopted; with ``flag`` the same gain acts on."""
+        p.certified = p.robust = False
+        p.void = True
+        p.level = f"void:{p.level}"
+        self.counters[f"void_left_{left}"] += 1
+        log.debug("HA-Teacher: patch %d left its certified %s at tick %d: uncertified, re-solving", p.pid, left, tick)
+
     def observe(self, e: np.ndarray, s: np.ndarray, tick: int) -> None:
         """Feed the solve-ahead worker with the latest state (cheap unless a solve is needed)."""
         if self.worker.mode == "off":
@@ -1465,7 +1484,7 @@ class Teacher:
         prev, self._e_prev = self._e_prev, e.copy()
         p = self._patch
         if p is not None and not p.certified:
-            if not p.adopt_pending:
+            if not p.adopt_pending and not (p.void and self.cfg.lmi.void_on_exit == "flag"):
                 self._request_adopt(e, s, tick)
             return
         if not self.cfg.worker.ahead:
@@ -1551,7 +1570,7 @@ class Teacher:
             if chk.certified:
                 p.gain = Gain(Q=g.Q, R=g.R, T=g.T, s=g.s, tick=g.tick, beta=g.beta, origin="adopted")
                 p.F, p.P = p.gain.F, p.gain.P
-                p.certified, p.robust, p.level = True, chk.robust_ok, "adopted"
+                p.certified, p.robust, p.level, p.void, p.checked_at = True, chk.robust_ok, "adopted", False, int(tick)
                 self.last_verified = p.gain
                 self.counters["adopted"] += 1
             elif chk.lmi_ok:

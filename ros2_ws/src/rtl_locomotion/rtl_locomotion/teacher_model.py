@@ -351,6 +351,12 @@ class LmiConfig:
     definition2_rows: bool = spec(False, doc="add Definition 2 (i), (iii) as rows on the ellipsoid to the solve")
     margin: float = spec(1e-6, ge=0.0, le=1e-2, doc="strictness: each LMI >= margin I (normalised units)")
     containment_margin: float = spec(1e-3, ge=0.0, lt=0.5, doc="certified only if e^' P e^ <= 1 - this")
+    void_on_exit: str = spec("flag", choices=("off", "flag", "resolve"),
+                             doc="a certified patch whose state leaves its ellipsoid (e^' P e^ > 1) or S (the "
+                                 "robot did not follow the model): 'flag': the rest of the window is "
+                                 "uncertified, the same gain acts; 'resolve': also ask the worker for a gain "
+                                 "for the state (adopted if it certifies); 'off': the trigger's certificate "
+                                 "stands for the whole window")
     regularization: float = spec(1e-4, ge=0.0, le=1.0,
                                  doc="mu in the objective beta + mu/2 |(Q, R, T)|_F^2 (normalised units)")
     state_scale: list[float] = spec([0.15, 0.35, 0.35, 0.35, 0.4, 0.4, 0.4, 1.0, 1.0, 1.0], gt=0.0, le=1e3,
@@ -560,7 +566,9 @@ class TeacherAction:
     """The teacher's candidate for one tick (``a_HA = F_k (e - e*)``, in A).
 
     ``certified`` is True only while the acting gain passed :func:`teacher.check_certificate` for the
-    state its patch started from (or was adopted at); ``level`` names where the gain came from:
+    state its patch started from (or was adopted at) and (``lmi.void_on_exit`` not ``off``) the state has
+    not left the gain's ellipsoid or S since (``level`` then starts with ``void:``); ``level`` names where
+    the gain came from:
     ``solve`` (solved at this trigger), ``presolved`` (the solve-ahead worker's, checked here),
     ``last_verified``, ``default``, ``adopted`` (a background solve taken over mid-patch),
     ``best_uncertified:<origin>`` (no full certificate: the verified gain whose ellipsoid is closest to

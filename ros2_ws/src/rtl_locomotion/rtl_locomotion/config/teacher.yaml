@@ -51,6 +51,8 @@ lmi:
   definition2_rows: false
   margin: 1.0e-6
   containment_margin: 1.0e-3
+  void_on_exit: flag        # a certified patch whose state leaves its ellipsoid or S: uncertified from
+                            # there, the same gain acting (resolve: also re-solve; off: the old report)
   regularization: 1.0e-3
   state_scale: [0.15, 0.35, 0.35, 0.35, 0.4, 0.4, 0.4, 1.0, 1.0, 1.0]
   check_tolerance: 1.0e-12
