@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from rtl_locomotion.teacher import Gain, SolveResult, Teacher
+from rtl_locomotion.teacher import Gain, SolveResult, Teacher, make_solver, solve_patch
 from rtl_locomotion.teacher_model import best_epsilon, load_teacher_config
 
 S_D = np.array([0.30, 0, 0, 0, 0.4, 0, 0, 0, 0, 0.0])
@@ -116,6 +116,11 @@ def test_invalid_inputs_and_internal_errors_never_raise() -> None:
         a = run_to_trigger(t, e_h(0.12), 2)
         assert a.level == "standstill" and "exception" in a.reason and t.counters["exception"] == 1
         assert np.all(np.isfinite(a.action)) and t.sets.in_A(a.action)
+    # the solve cascade itself, on input of the wrong shape or non-finite: an outcome, no exception
+    solver = make_solver(cfg)
+    for e, s in ((np.zeros(3), S_D), (np.full(10, np.inf), S_D), (np.zeros(10), np.zeros(4))):
+        out = solve_patch(solver, cfg, s, e, np.zeros(10), cfg.patch.tau, budget_s=1.0)
+        assert out.result.gain is None and out.result.status == "error"
 
 
 def test_deferred_standby_is_the_standby_of_the_same_tick() -> None:

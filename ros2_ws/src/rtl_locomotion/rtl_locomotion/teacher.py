@@ -534,6 +534,9 @@ class PatchLMI:
         tau_rem = self.cfg.patch.tau if tau_rem is None else tau_rem
         try:
             s = np.asarray(s, dtype=float)
+            if not (np.shape(e) == s.shape == np.shape(e_star) == (STATE_DIM,)):
+                return SolveResult("error", None, math.inf, time.perf_counter() - t0, 0.0,
+                                   detail=f"input shapes {s.shape}, {np.shape(e)}, {np.shape(e_star)}: want ({STATE_DIM},)")
             x = (np.asarray(e, dtype=float) - np.asarray(e_star, dtype=float)) / self.N
             if not (np.all(np.isfinite(x)) and np.all(np.isfinite(s))):
                 return SolveResult("error", None, math.inf, time.perf_counter() - t0, 0.0, detail="non-finite input")
@@ -926,14 +929,17 @@ class ReducedPatchLMI:
 
     def stage_blocks(self, s: np.ndarray, e: np.ndarray, e_star: np.ndarray,
                      stages: Iterable[tuple[float, bool]]) -> dict[tuple[float, bool], tuple[tuple[int, ...], ...]]:
-        """For each ``(couple_threshold, split)``, the blocks :meth:`solve` would solve (none for non-finite
-        input): two stages with the same blocks solve the same problem."""
-        e_hat = np.asarray(e, dtype=float) - np.asarray(e_star, dtype=float)
-        s = np.asarray(s, dtype=float)
-        if not (np.all(np.isfinite(e_hat)) and np.all(np.isfinite(s))):
+        """For each ``(couple_threshold, split)``, the blocks :meth:`solve` would solve (none for input it
+        would reject): two stages with the same blocks solve the same problem. Never raises."""
+        try:
+            e_hat = np.asarray(e, dtype=float) - np.asarray(e_star, dtype=float)
+            s = np.asarray(s, dtype=float)
+            if e_hat.shape != (STATE_DIM,) or not (np.all(np.isfinite(e_hat)) and np.all(np.isfinite(s))):
+                return {}
+            x = self._reduced(s, e_hat)[0]
+            return {(thr, split): self._groups(x, thr, split)[0] for thr, split in set(stages)}
+        except Exception:  # noqa: BLE001 - solve_patch must not raise; each stage's solve reports the error
             return {}
-        x = self._reduced(s, e_hat)[0]
-        return {(thr, split): self._groups(x, thr, split)[0] for thr, split in set(stages)}
 
     def solve(self, s: np.ndarray, e: np.ndarray, e_star: np.ndarray, tau_rem: int | None = None,
               tick: int = 0, time_limit_s: float | None = None, couple_threshold: float = 0.0,
@@ -949,6 +955,9 @@ class ReducedPatchLMI:
         try:
             s = np.asarray(s, dtype=float)
             e_star = np.asarray(e_star, dtype=float)
+            if not (np.shape(e) == s.shape == e_star.shape == (STATE_DIM,)):
+                return SolveResult("error", None, math.inf, time.perf_counter() - t0, 0.0,
+                                   detail=f"input shapes {np.shape(s)}, {np.shape(e)}, {e_star.shape}: want ({STATE_DIM},)")
             e_hat = np.asarray(e, dtype=float) - e_star
             if not (np.all(np.isfinite(e_hat)) and np.all(np.isfinite(s)) and np.all(np.isfinite(e_star))):
                 return SolveResult("error", None, math.inf, time.perf_counter() - t0, 0.0, detail="non-finite input")
