@@ -26,6 +26,19 @@ def test_nan_student_and_teacher_alone_stay_up_and_are_reported(tmp_path, capsys
     assert "2 of 2 runs stayed up" in text and "nan" in text
 
 
+def test_certificates_the_robot_leaves_are_counted() -> None:
+    """``max_vx`` on the wild course leaves certified ellipsoids (the walking robot is not the model): the
+    run counts each such patch, and those ticks lower the certified share; with ``void_on_exit: off``
+    (the old report) nothing is counted."""
+    opts = StressOptions(students=["max_vx"], seeds=[0], profile="wild", max_time_s=10.0)
+    flagged = stress_run("max_vx", 0, opts)
+    old = stress_run("max_vx", 0, StressOptions(students=["max_vx"], seeds=[0], profile="wild", max_time_s=10.0,
+                                                teacher_overrides={"lmi": {"void_on_exit": "off"}}))
+    assert old.voided == 0 and flagged.voided >= 1
+    assert (flagged.patches, flagged.outside_S_late, flagged.fell) == (old.patches, old.outside_S_late, old.fell)
+    assert flagged.certified_share < old.certified_share
+
+
 def test_trace_has_every_tick(tmp_path) -> None:  # noqa: ANN001
     import csv
 

@@ -122,6 +122,8 @@ class StressResult:
     triggers: int = 0                     # patches started
     trigger_ready: int = 0                # of those, with an LMI-verified gain solved for the trigger state itself
                                           # by the trigger tick (whether or not it was the one that acted)
+    voided: int = 0                       # certified patches whose state then left the gain's ellipsoid or S
+                                          # (lmi.void_on_exit): uncertified from there
 
     @property
     def passed(self) -> bool:
@@ -228,7 +230,8 @@ def stress_run(student: str, seed: int, opts: StressOptions) -> StressResult:
         min_authority=round(authority[0], 4), first_actions=len(firsts),
         first_age0=sum(1 for age, _, _ in firsts if age == 0), first_certified=sum(1 for _, cert, _ in firsts if cert),
         first_certified_age0=sum(1 for age, cert, _ in firsts if cert and age == 0),
-        triggers=int(counters.get("triggers", 0)), trigger_ready=int(counters.get("trigger_solve_verified", 0)))
+        triggers=int(counters.get("triggers", 0)), trigger_ready=int(counters.get("trigger_solve_verified", 0)),
+        voided=int(counters.get("void_left_ellipsoid", 0) + counters.get("void_left_S", 0)))
 
 
 def format_row(r: StressResult) -> str:
@@ -275,7 +278,9 @@ def run(opts: StressOptions, jobs: int = 1, out=None) -> list[StressResult]:  # 
         print(line, file=out)
     falls = sum(r.fell for r in results)
     late = sum(r.outside_S_late > 0 for r in results)
-    print(f"{len(results) - falls} of {len(results)} runs stayed up; {late} left S after a patch's first tick",
+    voided = sum(r.voided for r in results)
+    print(f"{len(results) - falls} of {len(results)} runs stayed up; {late} left S after a patch's first tick; "
+          f"{voided} certified patches uncertified mid-window (the state left the gain's ellipsoid or S)",
           file=out, flush=True)
     print(first_action_summary(results, opts.worker), file=out, flush=True)
     return results
