@@ -56,9 +56,15 @@ def test_every_topic_at_its_configured_rate_realtime() -> None:
         p.spin_for(1.0)
         p.clear()
         window = 5.0
-        p.spin_for(window)
+        p.spin_for(window + 1.0)                     # the window, and what is still in flight after it
+        # counted by their stamps over `window` s of sim time (real time here: the bridge's own
+        # real-time factor is checked below), not by when the probe read them: a probe that stalls reads
+        # a burst afterwards (once 283 /clock messages in a 5 s wall window)
+        t0 = _stamp(p.msgs["/clock"][0])
+        t1 = t0 + window
+        assert _stamp(p.msgs["/clock"][-1]) >= t1, "the window's last messages did not arrive"
         for topic, (_, hz) in topics.items():
-            measured = len(p.msgs[topic]) / window
+            measured = sum(1 for m in p.msgs[topic] if t0 <= _stamp(m) < t1) / window
             assert abs(measured - hz) <= 0.1 * hz, f"{topic}: {measured:.1f} Hz, configured {hz} Hz"
         cloud = p.msgs["/camera/points"][-1]
         assert cloud.width > 100 and cloud.point_step == 12 and [f.name for f in cloud.fields] == ["x", "y", "z"]
@@ -71,6 +77,11 @@ def test_every_topic_at_its_configured_rate_realtime() -> None:
         imu = p.msgs["/imu"][-1]
         assert 9.0 < imu.linear_acceleration.z < 10.6, "specific force reads +g up at rest"
         assert abs(p.msgs["/sim/status"][-1].real_time_factor - 1.0) < 0.1
+
+
+def _stamp(msg) -> float:  # noqa: ANN001 - any stamped message, or a Clock
+    t = msg.clock if isinstance(msg, Clock) else msg.header.stamp
+    return t.sec + 1e-9 * t.nanosec
 
 
 def _stand(seconds: float, seed: int = 0, world: str = "wild") -> list[Odometry]:

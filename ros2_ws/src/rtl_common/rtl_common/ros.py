@@ -32,8 +32,16 @@ def run_node(make_node: Callable[[], Any], args: Sequence[str] | None = None) ->
 
     rclpy.init(args=list(args) if args is not None else None, signal_handler_options=SignalHandlerOptions.NO)
     node = None
+
+    def stop(*_: Any) -> None:
+        # later signals are ignored first: Ctrl-C held down re-entered this handler inside try_shutdown
+        # until the interpreter's recursion limit (RecursionError, exit -2)
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, signal.SIG_IGN)
+        rclpy.try_shutdown()
+
     for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: rclpy.try_shutdown())
+        signal.signal(sig, stop)
     try:
         node = make_node()
         serve_matched(node)       # ~/matched: what resumes a paused sim asks first
