@@ -12,6 +12,7 @@ from sensor_msgs.msg import Imu, JointState, PointCloud2
 from std_srvs.srv import SetBool
 
 from ros_graph import nodes, probe
+from rtl_common.ros_convert import seconds_of
 from rtl_interfaces.msg import FootContacts, JointCommands, SimStatus
 from rtl_interfaces.srv import ResetSim, StepSim
 from rtl_sim_bridge.go2_model import JOINT_NAMES, load_robot_config
@@ -80,8 +81,7 @@ def test_every_topic_at_its_configured_rate_realtime() -> None:
 
 
 def _stamp(msg) -> float:  # noqa: ANN001 - any stamped message, or a Clock
-    t = msg.clock if isinstance(msg, Clock) else msg.header.stamp
-    return t.sec + 1e-9 * t.nanosec
+    return seconds_of(msg.clock if isinstance(msg, Clock) else msg.header.stamp)
 
 
 def _stand(seconds: float, seed: int = 0, world: str = "wild") -> list[Odometry]:

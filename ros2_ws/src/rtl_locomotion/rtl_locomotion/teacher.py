@@ -1480,7 +1480,8 @@ class Teacher:
         p.void = True
         p.level = f"void:{p.level}"
         self.counters[f"void_left_{left}"] += 1
-        log.debug("HA-Teacher: patch %d left its certified %s at tick %d: uncertified, re-solving", p.pid, left, tick)
+        log.debug("HA-Teacher: patch %d left its certified %s at tick %d: uncertified (void_on_exit %s)", p.pid, left,
+                  tick, self.cfg.lmi.void_on_exit)
 
     def observe(self, e: np.ndarray, s: np.ndarray, tick: int) -> None:
         """Feed the solve-ahead worker with the latest state (cheap unless a solve is needed)."""
