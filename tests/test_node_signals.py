@@ -1,18 +1,21 @@
 """An idle node (no input arriving) stops on SIGTERM or Ctrl-C within a second, with exit 0.
 
 Ctrl-C pressed again and again while the node is shutting down (or a launcher's SIGINT arriving next
-to a terminal's) must not turn the clean stop into a crash either.
+to a terminal's) must not turn the clean stop into a crash either, and a signal that lands while the
+main thread holds the rclpy context's lock (inside any ``ok()``) must not deadlock the node.
 """
 from __future__ import annotations
 
 import os
 import signal
 import subprocess
+import sys
 import time
+from pathlib import Path
 
 import pytest
 
-from rtl_common.processes import NodeProcess
+from rtl_common.processes import NodeProcess, confined_env
 
 
 def _idle_node() -> NodeProcess:
@@ -50,3 +53,48 @@ def test_repeated_ctrl_c_still_stops_cleanly() -> None:
         assert code == 0, (code, proc.output())
     finally:
         proc.stop()
+
+
+_SIGNAL_UNDER_LOCK = """
+import os, signal, threading
+from rclpy.node import Node
+from rtl_common.ros import run_node
+
+class Holder(Node):
+    def __init__(self):
+        super().__init__("signal_under_lock")
+        self.sent = False
+        self.create_timer(0.05, self.tick)
+
+    def tick(self):
+        if self.sent:
+            return
+        self.sent = True
+        lock = self.context._lock          # what rclpy's Context.ok() and try_shutdown() take
+        assert type(lock) is type(threading.Lock()), type(lock)
+        with lock:
+            os.kill(os.getpid(), signal.SIGTERM)
+            for _ in range(100000):        # the Python handler runs here, on this thread, lock held
+                pass
+        print("released the lock", flush=True)
+
+    def close(self):
+        print("closed", flush=True)
+
+raise SystemExit(run_node(Holder))
+"""
+
+
+def test_a_signal_while_the_context_lock_is_held_stops_cleanly(tmp_path: Path) -> None:
+    script = tmp_path / "signal_under_lock.py"
+    script.write_text(_SIGNAL_UNDER_LOCK)
+    proc = subprocess.Popen([sys.executable, str(script)], env=confined_env(None), stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True, start_new_session=True)
+    try:
+        out, _ = proc.communicate(timeout=20)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        out, _ = proc.communicate()
+        raise AssertionError(f"the node deadlocked in its signal handler:\n{out}") from None
+    assert proc.returncode == 0, out
+    assert "released the lock" in out and "closed" in out, out

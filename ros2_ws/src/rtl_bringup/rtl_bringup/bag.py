@@ -584,40 +584,41 @@ def play(path: str | os.PathLike[str] | Bag, rate: float = 1.0, topics: Iterable
     from rtl_common.dds import confine
 
     confine()
-    import signal
-
     import rclpy
     from rclpy.context import Context
     from rclpy.node import Node
 
+    from rtl_common.ros import SignalStop
+
     ctx = Context()
     rclpy.init(context=ctx)
-    previous = signal.signal(signal.SIGTERM, lambda *_: ctx.try_shutdown())
     node = Node(f"rtl_bag_player_{os.getpid()}", context=ctx)
     published = 0
-    try:
-        pubs = {c.topic: node.create_publisher(classes[c.topic], c.topic, _qos_of(c)) for c in channels}
-        clock_pub = None
-        if synthetic_clock:
-            from rosgraph_msgs.msg import Clock
-            from rclpy.qos import QoSProfile
+    # SIGTERM stops the playback like Ctrl-C; the handler only sets a flag (a handler that shut the
+    # context down itself could deadlock on the context's lock)
+    with SignalStop(ctx.ok, signals=("SIGTERM",)) as running:
+        try:
+            pubs = {c.topic: node.create_publisher(classes[c.topic], c.topic, _qos_of(c)) for c in channels}
+            clock_pub = None
+            if synthetic_clock:
+                from rosgraph_msgs.msg import Clock
+                from rclpy.qos import QoSProfile
 
-            clock_pub = node.create_publisher(Clock, "/clock", QoSProfile(depth=10))
-        if log:
-            log(f"playing {bag.directory or bag.path}: {len(pubs)} topics, {bag.message_count} messages, "
-                f"rate {rate:g}" + (", /clock at %g Hz" % clock_hz if clock_pub else ""))
-        _sleep_until(time.monotonic() + max(0.0, delay), ctx)
-        while ctx.ok():
-            published += _play_once(bag, pubs, clock_pub, rate, clock_hz, ctx, wanted)
-            if not loop:
-                break
-        _wait_acked(list(pubs.values()) + ([clock_pub] if clock_pub else []), 1.0)
-    except KeyboardInterrupt:
-        pass
-    finally:
-        signal.signal(signal.SIGTERM, previous)
-        node.destroy_node()
-        ctx.try_shutdown()
+                clock_pub = node.create_publisher(Clock, "/clock", QoSProfile(depth=10))
+            if log:
+                log(f"playing {bag.directory or bag.path}: {len(pubs)} topics, {bag.message_count} messages, "
+                    f"rate {rate:g}" + (", /clock at %g Hz" % clock_hz if clock_pub else ""))
+            _sleep_until(time.monotonic() + max(0.0, delay), running)
+            while running.ok():
+                published += _play_once(bag, pubs, clock_pub, rate, clock_hz, running, wanted)
+                if not loop:
+                    break
+            _wait_acked(list(pubs.values()) + ([clock_pub] if clock_pub else []), 1.0)
+        except KeyboardInterrupt:
+            pass
+        finally:
+            node.destroy_node()
+            ctx.try_shutdown()
     return published
 
 
@@ -636,8 +637,9 @@ def _wait_acked(publishers: list[Any], timeout: float) -> None:
             return
 
 
-def _sleep_until(deadline: float, ctx: Any) -> bool:
-    while ctx.ok():
+def _sleep_until(deadline: float, running: Any) -> bool:
+    """Sleep until ``deadline`` (monotonic s); False if ``running.ok()`` turned false first."""
+    while running.ok():
         left = deadline - time.monotonic()
         if left <= 0:
             return True
@@ -646,7 +648,7 @@ def _sleep_until(deadline: float, ctx: Any) -> bool:
 
 
 def _play_once(bag: Bag, pubs: dict[str, Any], clock_pub: Any, rate: float, clock_hz: float,
-               ctx: Any, wanted: set[str] | None) -> int:
+               running: Any, wanted: set[str] | None) -> int:
     t0: int | None = None
     wall0 = time.monotonic()
     next_clock = wall0
@@ -669,11 +671,11 @@ def _play_once(bag: Bag, pubs: dict[str, Any], clock_pub: Any, rate: float, cloc
             wall0 = next_clock = time.monotonic()
         due = wall0 + (t - t0) / rate * 1e-9
         while clock_pub is not None and next_clock <= due:
-            if not _sleep_until(next_clock, ctx):
+            if not _sleep_until(next_clock, running):
                 return n
             publish_clock(next_clock)
             next_clock += 1.0 / clock_hz
-        if not _sleep_until(due, ctx):
+        if not _sleep_until(due, running):
             return n
         pubs[topic].publish(data)
         n += 1
