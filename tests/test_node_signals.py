@@ -16,6 +16,7 @@ from pathlib import Path
 import pytest
 
 from rtl_common.processes import NodeProcess, confined_env
+from rtl_common.ros import SignalStop
 
 
 def _idle_node() -> NodeProcess:
@@ -98,3 +99,24 @@ def test_a_signal_while_the_context_lock_is_held_stops_cleanly(tmp_path: Path) -
         raise AssertionError(f"the node deadlocked in its signal handler:\n{out}") from None
     assert proc.returncode == 0, out
     assert "released the lock" in out and "closed" in out, out
+
+
+def test_signal_stop_sets_a_flag_and_puts_the_handlers_back() -> None:
+    running = [True]
+    before = signal.getsignal(signal.SIGTERM)
+    with SignalStop(lambda: running[0], signals=("SIGTERM",)) as stop:
+        assert stop.ok() and stop.requested is None
+        os.kill(os.getpid(), signal.SIGTERM)      # the handler runs at the next bytecode, here
+        for _ in range(1000):
+            pass
+        assert stop.requested == "SIGTERM" and not stop.ok()
+        os.kill(os.getpid(), signal.SIGTERM)      # a second one changes nothing
+        for _ in range(1000):
+            pass
+        assert stop.requested == "SIGTERM"
+    assert signal.getsignal(signal.SIGTERM) is before
+    with SignalStop(lambda: running[0], signals=("SIGTERM",), ignore_after=True) as stop:
+        running[0] = False                          # the context went down: not ok, nothing requested
+        assert not stop.ok() and stop.requested is None
+    assert signal.getsignal(signal.SIGTERM) is signal.SIG_IGN
+    signal.signal(signal.SIGTERM, before)
