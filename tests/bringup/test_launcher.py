@@ -12,9 +12,11 @@ from pathlib import Path
 from rtl_common.dds import confined_env
 
 
-def _launch(*args: str) -> subprocess.Popen:
+def _launch(*args: str, pythonpath: str | None = None) -> subprocess.Popen:
     env = confined_env()
     env["PYTHONUNBUFFERED"] = "1"
+    if pythonpath:        # a node module of the test's own
+        env["PYTHONPATH"] = os.pathsep.join(p for p in (pythonpath, env.get("PYTHONPATH", "")) if p)
     return subprocess.Popen([sys.executable, "-m", "rtl_bringup.cli", "launch", *args], env=env, text=True,
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
                             start_new_session=True)
@@ -143,3 +145,29 @@ def test_paused_start_needs_lockstep() -> None:
     rest = _finish(proc)
     assert proc.returncode == 2
     assert "start: 'paused' needs mode: lockstep" in rest and "Traceback" not in rest, rest
+
+
+_STUBBORN = """import signal, time
+for sig in (signal.SIGINT, signal.SIGTERM):
+    signal.signal(sig, signal.SIG_IGN)
+print("stubborn: ignoring SIGINT and SIGTERM", flush=True)
+while True:
+    time.sleep(0.1)
+"""
+
+
+def test_a_child_that_must_be_killed_is_named(tmp_path: Path) -> None:
+    (tmp_path / "stubborn_node.py").write_text(_STUBBORN)
+    prof = tmp_path / "stubborn.yaml"
+    prof.write_text("mode: realtime\narm: false\nrecord: false\nduration_s: 1\n"
+                    "health: {timeout_s: 60, topics: {/clock: 50}}\n"
+                    "nodes:\n  - {name: sim_bridge, module: rtl_sim_bridge.bridge_node, takes: [world, seed, mode]}\n"
+                    "  - {name: stubborn, module: stubborn_node}\n")
+    proc = _launch(str(prof), pythonpath=str(tmp_path))
+    rest = _finish(proc, timeout=120.0)
+    pids = _child_pids(rest)
+    assert proc.returncode == 0 and "ran 1 s of sim time: stopping" in rest, rest[-3000:]
+    assert "stubborn did not stop within 5 s of SIGINT nor 5 s of SIGTERM: killed (SIGKILL)" in rest, rest[-3000:]
+    assert "sim_bridge did not stop" not in rest
+    assert re.search(r"stopped: .*stubborn \(-9\)", rest) and "sim_bridge (0)" in rest, rest[-3000:]
+    assert all(_gone(pid) for pid in pids.values()), "no child left behind"

@@ -42,6 +42,8 @@ from rtl_bringup.launch_profile import BRIDGE_MODULE, LEG_CONTROLLER_MODULE  # n
 from rtl_common.ros_convert import seconds_of  # noqa: E402
 
 EXIT_OK, EXIT_CHILD_DIED, EXIT_CONFIG, EXIT_HEALTH = 0, 1, 2, 3
+STOP_TIMEOUT_S = 5.0            # wall s a node gets after SIGINT, then again after SIGTERM, before SIGKILL
+RECORDER_STOP_TIMEOUT_S = 15.0  # the recorder's, to write its bag's summary and index
 
 
 class Monitor:
@@ -263,10 +265,17 @@ class Launch:
         order = sorted(self.procs, key=lambda p: 0 if p.name == "leg_controller" else 1)
         first, rest = order[:1], list(reversed(order[1:]))
         for proc in first + rest:
-            codes[proc.name] = proc.stop()
+            codes[proc.name] = proc.stop(timeout=STOP_TIMEOUT_S)
+            self._say_if_killed(proc, STOP_TIMEOUT_S)
         if self.recorder is not None:
-            codes["recorder"] = self.recorder.stop(timeout=15.0)
+            codes["recorder"] = self.recorder.stop(timeout=RECORDER_STOP_TIMEOUT_S)
+            self._say_if_killed(self.recorder, RECORDER_STOP_TIMEOUT_S)
         return codes
+
+    def _say_if_killed(self, proc: Any, timeout: float) -> None:
+        if proc.stopped_by == "SIGKILL":
+            self.say(f"{proc.name} did not stop within {timeout:g} s of SIGINT nor {timeout:g} s of SIGTERM: "
+                     "killed (SIGKILL)")
 
     def run(self) -> int:
         from std_srvs.srv import SetBool

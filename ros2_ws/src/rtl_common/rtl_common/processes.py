@@ -35,6 +35,7 @@ class NodeProcess:
         self._log_path = log if isinstance(log, Path) else None
         self._sink = log if log is not None and not isinstance(log, Path) else None
         self.lines: list[str] = []
+        self.stopped_by: str | None = None     # the last signal stop() sent
         child_env = confined_env(env)
         child_env["PYTHONUNBUFFERED"] = "1"
         self.proc = subprocess.Popen(args, env=child_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
@@ -67,7 +68,9 @@ class NodeProcess:
         return "\n".join(self.lines)
 
     def stop(self, timeout: float = 5.0) -> int | None:
-        """Stop the child by PID: SIGINT, then SIGTERM, then SIGKILL; return its exit code."""
+        """Stop the child by PID: SIGINT, then SIGTERM, then SIGKILL, each ``timeout`` s apart; return its
+        exit code. ``stopped_by`` names the last signal sent (None: it had already exited), so a caller
+        can tell a child that had to be killed."""
         for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
             if self.proc.poll() is not None:
                 break
@@ -75,6 +78,7 @@ class NodeProcess:
                 os.kill(self.proc.pid, sig)
             except ProcessLookupError:
                 break
+            self.stopped_by = sig.name
             try:
                 self.proc.wait(timeout=timeout)
             except subprocess.TimeoutExpired:
