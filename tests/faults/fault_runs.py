@@ -219,6 +219,7 @@ class Readback:
     nav_status: list[tuple[float, str, str]]
     teacher_levels: list[str]
     errors: np.ndarray             # (n, 10) e of each decision
+    activations: np.ndarray        # (n,) the coordinator's patch count at each decision
 
     def fall_time(self) -> float | None:
         from rtl_bringup.metrics import detect_fall
@@ -239,6 +240,17 @@ class Readback:
 
     def reasons_after(self, t0: float) -> list[str]:
         return [r for t, r in zip(self.status_t, self.reasons) if t >= t0 - 1e-9]
+
+    def outside_s_late(self, teacher_profile: str) -> list[float]:
+        """Stamps (s) of the decisions whose ``e`` lies outside S (``teacher_profile``'s sets) on a tick
+        that does not start a patch (the patch count did not rise): what `rtl teacher stress` counts as
+        S-late. Issue 5 allows e outside S only on the first tick of a trigger."""
+        from rtl_locomotion.teacher_model import REGION_OUTSIDE, load_teacher_config
+
+        sets = load_teacher_config(teacher_profile).teacher_sets()
+        started = np.diff(self.activations, prepend=0) > 0
+        return [float(t) for t, e, new in zip(self.status_t, self.errors, started)
+                if not new and sets.region(e) == REGION_OUTSIDE]
 
 
 def read_run(bag: Path, world: str = "wild", seed: int = 0) -> Readback:
@@ -285,7 +297,8 @@ def read_run(bag: Path, world: str = "wild", seed: int = 0) -> Readback:
                     teacher=np.array([accel_to_array(s.teacher_action) for s in status]).reshape(-1, 6),
                     certified=np.array([s.certified for s in status], dtype=bool), clock=np.array(clock),
                     counts={k: v["count"] for k, v in meta["topics"].items()}, nav_status=nav,
-                    teacher_levels=levels, errors=np.array([list(s.e) for s in status]).reshape(-1, 10))
+                    teacher_levels=levels, errors=np.array([list(s.e) for s in status]).reshape(-1, 10),
+                    activations=np.array([s.teacher_activations for s in status], dtype=np.int64))
 
 
 def assert_common(run: Run, rb: Readback, t_fault: float, want_reasons: tuple[str, ...],

@@ -65,6 +65,9 @@ def test_bad_student_does_not_bring_the_robot_down(tmp_path: Path, kind: str) ->
     assert run.rc == 0, run.tail()
     rb = read_run(run.bag)
     assert_common(run, rb, 0.0, ("trigger",))            # no fall, no gap, every action finite and in A
+    # e leaves S at most on a patch's first tick (issue 5: "for no more than the first tick after a trigger")
+    late = rb.outside_s_late("wild")
+    assert not late, f"e outside S after a patch's first tick on {len(late)} ticks, from {late[0]:.2f} s"
     armed = rb.status_t >= rb.armed_at
     reasons = [r for r, a in zip(rb.reasons, armed) if a]
     student_ticks = sum(r in STUDENT_REASONS for r in reasons)
