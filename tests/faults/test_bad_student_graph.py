@@ -1,10 +1,10 @@
 """Issue 5's bad students over DDS: random actions in A, and a student at A's forward limit (`max_vx`), each
 for 60 s on the wild course, the teacher on.
 
-The real launch (runtime graph, wild world without its push schedule, lockstep) with the launcher's
-repeatable start (`start: paused`: the leg controller armed from tick 0), a scripted student in place of
-the HP-Student, the teacher and the coordinator on the `wild` profile (attitude rows, rate guards,
-decoupled gains, probation, student authority). Each run is also checked against the fast loop's run of
+The real launch of the shipped `bad_student` profile (`rtl demo --profile bad_student`: the runtime graph
+with a scripted student in place of the HP-Student, the teacher and the coordinator on the `wild` profile:
+attitude rows, rate guards, decoupled gains, probation, student authority; lockstep, the launcher's
+repeatable start), on the wild world without its push schedule. Each run is also checked against the fast loop's run of
 the same case (`rtl teacher stress`): every applied action and every reason must be the same, to the bit,
 so the stress sweep's 160 runs say what the graph does. With the default profile the random student
 brings the robot down at 23.4 s here, and in the fast loop `max_vx` falls within 16 s on seeds 0 and 1
@@ -17,7 +17,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fault_runs import assert_common, base_profile, launch, node, read_run, world_with_pushes
+import yaml
+
+from fault_runs import PROFILES, assert_common, launch, node, read_run, world_with_pushes
 
 SECONDS = 60.0
 STUDENT_REASONS = ("student", "student_limited")
@@ -40,18 +42,17 @@ def _fast_loop_decisions(kind: str) -> dict[int, tuple[np.ndarray, str]]:
 # `rtl teacher stress` measures both students over 160 runs; issue 5 is open on the falls it finds.
 @pytest.mark.parametrize("kind", ["random", "max_vx"])
 def test_bad_student_does_not_bring_the_robot_down(tmp_path: Path, kind: str) -> None:
-    prof = base_profile()
+    prof = yaml.safe_load((PROFILES / "bad_student.yaml").read_text())
     prof["world"] = world_with_pushes(tmp_path, [])      # the student is the only disturbance
     prof["duration_s"] = SECONDS
     prof["stop_when_done"] = False
-    student = node(prof, "student")
-    student["module"] = "rtl_locomotion.scripted_student_node"
-    student["params"] = {"kind": kind, "seed": 0}
+    assert node(prof, "student")["module"] == "rtl_locomotion.scripted_student_node"
+    node(prof, "student")["params"] = {"kind": kind, "seed": 0}
+    assert node(prof, "teacher")["params"]["config"] == node(prof, "coordinator")["params"]["teacher_config"] == "wild"
     # the inline worker without solving ahead or wall-clock budgets: the teacher decides the same whatever
     # the load, and as the fast loop's teacher does (`rtl teacher stress`)
-    node(prof, "teacher")["params"] = {"config": "wild", "overrides": "{worker: {mode: inline, ahead: false}, "
-                                                                      "solver: {wall_clock_budgets: false}}"}
-    node(prof, "coordinator")["params"]["teacher_config"] = "wild"
+    node(prof, "teacher")["params"]["overrides"] = ("{worker: {mode: inline, ahead: false}, "
+                                                    "solver: {wall_clock_budgets: false}}")
     # no wait may run out on a loaded machine (every input here comes, only late): each node waits for its
     # tick's inputs far longer than lockstep's defaults (measured: under a training run beside it, the leg
     # controller's 0.4 s state wait ran out at tick 0), and the bridge, last in the chain, longest
@@ -60,7 +61,7 @@ def test_bad_student_does_not_bring_the_robot_down(tmp_path: Path, kind: str) ->
                         ("coordinator", {"student_wait_s": 5.0}),
                         ("leg_controller", {"state_wait_s": 10.0, "action_wait_s": 10.0})):
         node(prof, name).setdefault("params", {}).update(waits)
-    node(prof, "sim_bridge")["params"]["overrides"] = "{pushes: false, lockstep_timeout_s: 30}"
+    node(prof, "sim_bridge").setdefault("params", {})["overrides"] = "{pushes: false, lockstep_timeout_s: 30}"
     run = launch(tmp_path, prof, timeout_s=900.0)
     assert run.rc == 0, run.tail()
     rb = read_run(run.bag)

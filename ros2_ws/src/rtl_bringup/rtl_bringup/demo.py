@@ -54,7 +54,7 @@ class RunData:
         self.armed_at: float | None = None
 
 
-def summarize(rec: Recorder, world_name: str, seed: int, out: Path) -> dict[str, Any]:
+def summarize(rec: RunData, world_name: str, seed: int, out: Path) -> dict[str, Any]:
     from rtl_bringup.metrics import EpisodeLog, episode_metrics, heights_above_ground
     from rtl_common.geometry import quat_to_rpy
     from rtl_common.ros_convert import odom_arrays
@@ -88,7 +88,7 @@ def summarize(rec: Recorder, world_name: str, seed: int, out: Path) -> dict[str,
     return row
 
 
-def _plots(out: Path, t: np.ndarray, v_world: np.ndarray, rpy: np.ndarray, height: np.ndarray, rec: Recorder,
+def _plots(out: Path, t: np.ndarray, v_world: np.ndarray, rpy: np.ndarray, height: np.ndarray, rec: RunData,
            world: Any) -> None:
     import matplotlib
 
@@ -216,7 +216,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="rtl demo", description=__doc__.splitlines()[0])
     parser.add_argument("--profile", default="runtime",
                         help="launch profile (default: runtime = teacher, coordinator and the learning student; "
-                             "default: the model acceleration alone)")
+                             "default: the model acceleration alone; bad_student: a scripted student at A's forward "
+                             "limit against the wild teacher profile)")
     parser.add_argument("--world", default="wild", help="world name or YAML path (default: wild)")
     parser.add_argument("--seed", type=int, default=0, help="world seed (default: 0)")
     parser.add_argument("--max-seconds", type=float, default=120.0, help="sim seconds at most (default: 120)")
