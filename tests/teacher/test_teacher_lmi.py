@@ -117,6 +117,22 @@ def test_reduced_problem_equals_full_problem() -> None:
         assert rr.beta == pytest.approx(rf.beta, abs=5e-3)
 
 
+def test_a_problem_keeps_its_solver_and_solves_as_a_fresh_one_would() -> None:
+    """A block structure's Clarabel solver is set up once and only its ``b`` changes: solving a sequence of
+    states on one instance gives, to the bit, the gains a fresh instance per state gives (no history)."""
+    rng = np.random.default_rng(11)
+    reused = ReducedPatchLMI(CFG)
+    for _ in range(8):
+        e, s = margin_state(rng)
+        e_star = CFG.patch.chi * e
+        for thr, split in ((100.0, False), (0.2, True), (0.0, False)):
+            kept = reused.solve(s, e, e_star, time_limit_s=5.0, couple_threshold=thr, split=split)
+            fresh = ReducedPatchLMI(CFG).solve(s, e, e_star, time_limit_s=5.0, couple_threshold=thr, split=split)
+            assert kept.status == fresh.status == "solved"
+            assert np.array_equal(kept.gain.Q, fresh.gain.Q) and np.array_equal(kept.gain.R, fresh.gain.R)
+    assert reused._cache and all(prob.solver not in (None, False) for prob in reused._cache.values())
+
+
 def test_gain_carried_to_another_attitude_still_satisfies_the_lmis() -> None:
     # with the paper's rotation in A (our profiles leave it out: A is then the same at every attitude)
     cfg = load_teacher_config("default", overrides={"model": {"rotate": True}})

@@ -113,8 +113,9 @@ def test_nominal_closed_loop_with_bad_students(student_kind: str, seed: int) -> 
     Always in sync; no exception; whenever e is outside S after a trigger tick, the acting patch is
     flagged uncertified (the guarantee is never claimed where it fails); a certified window keeps e in
     S throughout; with the vx-pushing student e is back inside S right after every trigger."""
-    # a generous trigger budget keeps the test independent of the machine's load
-    cfg = load_teacher_config("default", {"worker": {"mode": "inline"}, "solver": {"trigger_budget_s": 1.0}})
+    # no wall-clock budget or time limit: the test does not depend on the machine's load (with a generous
+    # trigger budget alone, the 0.1 s limit of the inline worker's solves still ran out on a loaded machine)
+    cfg = load_teacher_config("default", {"worker": {"mode": "inline"}, "solver": {"wall_clock_budgets": False}})
     model = cfg.teacher_model()
     rng = np.random.default_rng(seed)
     co = Coordinator(CoordinatorConfig(), cfg)
@@ -154,7 +155,7 @@ def _pushed_loop(void_on_exit: str, ticks: int = 300) -> tuple[list[tuple[bool, 
     """The nominal loop of the test above with the vx-pushing student, plus a forward push of 4 m/s^2 on
     every teacher tick that the model does not know (the walking robot realises about half of a braking
     command). Per teacher tick: (flagged certified, e outside S, the certificate's first tick, level, applied)."""
-    cfg = load_teacher_config("default", {"worker": {"mode": "inline"}, "solver": {"trigger_budget_s": 1.0},
+    cfg = load_teacher_config("default", {"worker": {"mode": "inline"}, "solver": {"wall_clock_budgets": False},
                                           "lmi": {"void_on_exit": void_on_exit}})
     model, sets = cfg.teacher_model(), cfg.teacher_sets()
     co = Coordinator(CoordinatorConfig(), cfg)

@@ -42,7 +42,7 @@ import threading
 import time
 from collections import Counter
 from dataclasses import dataclass
-from typing import Callable, Iterable
+from typing import Any, Callable, Iterable
 
 import numpy as np
 import scipy.sparse as sp
@@ -660,6 +660,7 @@ class _Problem:
     d2_slots: list[tuple[int, int, str]]         # (row of b, safety row, 'i' | 'iii')
     var: list[dict[str, slice]]
     ib: int
+    solver: Any = None     # its Clarabel solver, set up once (only b changes per call); False: no updates
 
 
 class ReducedPatchLMI:
@@ -686,6 +687,10 @@ class ReducedPatchLMI:
     gain from one kind of error to the other kind of action (also a restriction; about half the solve
     time of the one block). Every result goes back to physical units at ``A(s)`` and is checked there by
     :func:`check_certificate`.
+
+    Each block structure's problem is built once, with its Clarabel solver: in the attitude-free frame the
+    constraint matrices do not depend on the state, so a solve only updates ``b`` (no new setup). Use one
+    instance per thread (the teacher and its worker each make their own).
     """
 
     CHANNELS: tuple[tuple[int, ...], ...] = ((I_H, 6), (4,), (5,), (I_ROLL, 7), (I_PITCH, 8), (3, 9))
@@ -884,7 +889,18 @@ class ReducedPatchLMI:
             for idx, i, kind in prob.d2_slots:
                 b[idx] = (r_i[i] if kind == "i" else r_iii[i]) ** 2
         self.settings.time_limit = float(time_limit_s)
-        sol = self._clarabel.DefaultSolver(prob.P, prob.q, prob.A, b, prob.cones, self.settings).solve()
+        if prob.solver is None:
+            # set up once on the state-free b0 (equilibration and the KKT structure kept), then every solve
+            # updates b alone: a state's gain does not depend on which states were solved before it
+            prob.solver = self._clarabel.DefaultSolver(prob.P, prob.q, prob.A, prob.b0, prob.cones, self.settings)
+            if not prob.solver.is_data_update_allowed():      # not with presolve or chordal decomposition on
+                prob.solver = False
+        if prob.solver is False:
+            solver = self._clarabel.DefaultSolver(prob.P, prob.q, prob.A, b, prob.cones, self.settings)
+        else:
+            solver = prob.solver
+            solver.update(b=b, settings=self.settings)
+        sol = solver.solve()
         status = str(sol.status)
         z = np.asarray(sol.x)
         kind = ("infeasible" if "Infeasible" in status else "timeout" if status == "MaxTime"
