@@ -78,12 +78,15 @@ def summarize(rec: RunData, world_name: str, seed: int, out: Path) -> dict[str, 
     log = EpisodeLog(t=t, position=pos, height=height, rpy=rpy, t_joint=tj, tau=tau, qd=qd,
                      waypoints=world.waypoints, reached_times=reached, t_start=t_start)
     metrics = episode_metrics(log)
-    modes = [s.mode for s in rec.status if seconds_of(s.header.stamp) >= t_start]   # after arming
+    armed_status = [s for s in rec.status if seconds_of(s.header.stamp) >= t_start]   # after arming
+    modes = [s.mode for s in armed_status]
     activations = rec.status[-1].teacher_activations if rec.status else 0
     share = modes.count("teacher") / len(modes) if modes else 0.0
+    certified = [s.certified for s in armed_status if s.mode == "teacher"]
     _plots(out, t, v_world, rpy, height, rec, world)
     row = metrics.row()
     row.update(teacher_activations=int(activations), teacher_share=share,
+               teacher_certified_share=sum(certified) / len(certified) if certified else None,
                controller="coordinator (student + teacher)" if rec.status else "model acceleration (no student/teacher)")
     return row
 
@@ -207,7 +210,9 @@ def run_demo(profile: str = "runtime", world: str = "wild", seed: int = 0, max_s
     print(f"  travel time        {row['travel_time']:.1f} s")
     print(f"  avg power          {row['avg_power']:.0f} W")
     print(f"  total energy       {row['total_energy'] / 1000:.2f} kJ")
-    print(f"  teacher            {row['teacher_activations']} activations, {100 * row['teacher_share']:.0f} % of ticks")
+    certified = row["teacher_certified_share"]
+    print(f"  teacher            {row['teacher_activations']} activations, {100 * row['teacher_share']:.0f} % of ticks"
+          + ("" if certified is None else f", a certified gain on {100 * certified:.0f} % of its ticks"))
     print(f"  plots              {out}/com_vx_h.png, costmap_path.png, timeline.png")
     return 0
 
