@@ -130,7 +130,7 @@ def test_a_problem_keeps_its_solver_and_solves_as_a_fresh_one_would() -> None:
             fresh = ReducedPatchLMI(CFG).solve(s, e, e_star, time_limit_s=5.0, couple_threshold=thr, split=split)
             assert kept.status == fresh.status == "solved"
             assert np.array_equal(kept.gain.Q, fresh.gain.Q) and np.array_equal(kept.gain.R, fresh.gain.R)
-    assert reused._cache and all(prob.solver not in (None, False) for prob in reused._cache.values())
+    assert reused._cache and all(prob.solver is not None for prob in reused._cache.values())
 
 
 def test_gain_carried_to_another_attitude_still_satisfies_the_lmis() -> None:

@@ -1,6 +1,7 @@
 """The one way rtl entry points start ROS: confine DDS first, then import and init rclpy."""
 from __future__ import annotations
 
+import signal
 from typing import Any, Callable, Sequence
 
 from rtl_common.dds import confine
@@ -40,22 +41,16 @@ class SignalStop:
         return self.requested is None and self._running()
 
     def _handle(self, signum: int, _frame: Any) -> None:
-        import signal
-
         if self.requested is None:
             self.requested = signal.Signals(signum).name
 
     def __enter__(self) -> "SignalStop":
-        import signal
-
         for name in self._signals:
             sig = getattr(signal, name)
             self._previous[sig] = signal.signal(sig, self._handle)
         return self
 
     def __exit__(self, *_: Any) -> None:
-        import signal
-
         for sig, previous in self._previous.items():
             signal.signal(sig, signal.SIG_IGN if self._ignore_after else previous)
 

@@ -660,7 +660,7 @@ class _Problem:
     d2_slots: list[tuple[int, int, str]]         # (row of b, safety row, 'i' | 'iii')
     var: list[dict[str, slice]]
     ib: int
-    solver: Any = None     # its Clarabel solver, set up once (only b changes per call); False: no updates
+    solver: Any = None     # its Clarabel solver, set up once (only b changes per call)
 
 
 class ReducedPatchLMI:
@@ -890,17 +890,12 @@ class ReducedPatchLMI:
                 b[idx] = (r_i[i] if kind == "i" else r_iii[i]) ** 2
         self.settings.time_limit = float(time_limit_s)
         if prob.solver is None:
-            # set up once on the state-free b0 (equilibration and the KKT structure kept), then every solve
-            # updates b alone: a state's gain does not depend on which states were solved before it
+            # set up once on the state-free b0 (equilibration and the KKT structure kept; data updates need
+            # presolve and chordal decomposition off, as set in __init__), then every solve updates b alone:
+            # a state's gain does not depend on which states were solved before it
             prob.solver = self._clarabel.DefaultSolver(prob.P, prob.q, prob.A, prob.b0, prob.cones, self.settings)
-            if not prob.solver.is_data_update_allowed():      # not with presolve or chordal decomposition on
-                prob.solver = False
-        if prob.solver is False:
-            solver = self._clarabel.DefaultSolver(prob.P, prob.q, prob.A, b, prob.cones, self.settings)
-        else:
-            solver = prob.solver
-            solver.update(b=b, settings=self.settings)
-        sol = solver.solve()
+        prob.solver.update(b=b, settings=self.settings)
+        sol = prob.solver.solve()
         status = str(sol.status)
         z = np.asarray(sol.x)
         kind = ("infeasible" if "Infeasible" in status else "timeout" if status == "MaxTime"
